@@ -1,0 +1,128 @@
+cmake_minimum_required(VERSION 3.25)
+project(semsafe VERSION 0.1.0 DESCRIPTION "Real-time semantic safety filter (OSCBF) SDK" LANGUAGES C CXX)
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+set(CMAKE_CXX_VISIBILITY_PRESET hidden)
+set(CMAKE_VISIBILITY_INLINES_HIDDEN ON)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+find_package(PkgConfig REQUIRED)
+
+option(SEMSAFE_WARNINGS_AS_ERRORS "Treat compiler warnings as errors" OFF)
+option(SEMSAFE_BUILD_TESTS "Build the test suite" ON)
+option(SEMSAFE_BUILD_BENCHMARKS "Build the Google Benchmark executables" ON)
+
+# --- required dependencies (Debian packages, see scripts/setup-deps.sh) --------------------------
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(nlohmann_json 3.10 REQUIRED)
+pkg_check_modules(URDFDOM REQUIRED IMPORTED_TARGET urdfdom)
+pkg_check_modules(CCD REQUIRED IMPORTED_TARGET ccd)
+find_path(CHOLMOD_INCLUDE_DIR cholmod.h PATH_SUFFIXES suitesparse REQUIRED)
+find_library(CHOLMOD_LIBRARY cholmod REQUIRED)
+find_library(AMD_LIBRARY amd REQUIRED)
+find_library(LDL_LIBRARY ldl REQUIRED)
+find_library(SUITESPARSECONFIG_LIBRARY suitesparseconfig REQUIRED)
+
+# --- optional parts: default ON when their packages are present ----------------------------------
+find_package(CycloneDDS QUIET)
+find_package(fcl QUIET)
+pkg_check_modules(MUJOCO QUIET IMPORTED_TARGET mujoco)
+if(NOT MUJOCO_FOUND)
+  find_library(MUJOCO_LIBRARY mujoco)
+  find_path(MUJOCO_INCLUDE_DIR mujoco/mujoco.h)
+endif()
+set(_have_mujoco OFF)
+if(MUJOCO_FOUND OR (MUJOCO_LIBRARY AND MUJOCO_INCLUDE_DIR))
+  set(_have_mujoco ON)
+endif()
+option(SEMSAFE_WITH_DDS "Build the Cyclone DDS transport" ${CycloneDDS_FOUND})
+option(SEMSAFE_WITH_MUJOCO "Build MuJoCo cross-checks and rendering" ${_have_mujoco})
+option(SEMSAFE_WITH_PERCEPTION "Build the perception reference client" ON)
+option(SEMSAFE_WITH_VLA "Build the GF-VLA reference client" ON)
+
+set(SEMSAFE_WARNING_FLAGS -Wall -Wextra -Wpedantic)
+if(SEMSAFE_WARNINGS_AS_ERRORS)
+  list(APPEND SEMSAFE_WARNING_FLAGS -Werror)
+endif()
+
+# --- the core library ----------------------------------------------------------------------------
+# The core never includes transport (rtde/, dds/), bindings or clients: those folders build their
+# own targets on top of semsafe::semsafe.
+set(SEMSAFE_CORE_MODULES model dynamics geometry barriers qp filter semantics io sim)
+set(SEMSAFE_CORE_SOURCES)
+foreach(m IN LISTS SEMSAFE_CORE_MODULES)
+  file(GLOB _src CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/${m}/*.cpp)
+  list(APPEND SEMSAFE_CORE_SOURCES ${_src})
+endforeach()
+
+# semsafe_core (semsafe::core): the C++ API, a static PIC library for C++ users and the tests.
+# semsafe (semsafe::semsafe): the shared library with the stable C ABI (capi/semsafe.h); it embeds
+# the core and exports only semsafe_* symbols.
+add_library(semsafe_core STATIC ${SEMSAFE_CORE_SOURCES})
+add_library(semsafe::core ALIAS semsafe_core)
+configure_file(cmake/version.hpp.in ${CMAKE_CURRENT_BINARY_DIR}/include/semsafe/version.hpp @ONLY)
+target_include_directories(semsafe_core
+  PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+         $<BUILD_INTERFACE:${CMAKE_CURRENT_BINARY_DIR}/include>
+         $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
+  PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src ${CHOLMOD_INCLUDE_DIR})
+target_link_libraries(semsafe_core
+  PUBLIC Eigen3::Eigen
+  PRIVATE nlohmann_json::nlohmann_json PkgConfig::URDFDOM PkgConfig::CCD
+  ${CHOLMOD_LIBRARY} ${AMD_LIBRARY} ${LDL_LIBRARY} ${SUITESPARSECONFIG_LIBRARY})
+target_compile_options(semsafe_core PRIVATE ${SEMSAFE_WARNING_FLAGS})
+target_compile_definitions(semsafe_core PRIVATE
+  SEMSAFE_SOURCE_MODELS_DIR="${CMAKE_CURRENT_SOURCE_DIR}/models"
+  SEMSAFE_INSTALL_MODELS_DIR="${CMAKE_INSTALL_FULL_DATADIR}/semsafe/models")
+set_target_properties(semsafe_core PROPERTIES EXPORT_NAME core)
+
+file(GLOB SEMSAFE_CAPI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/capi/*.cpp)
+add_library(semsafe SHARED ${SEMSAFE_CAPI_SOURCES})
+add_library(semsafe::semsafe ALIAS semsafe)
+target_include_directories(semsafe PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/capi> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(semsafe PRIVATE semsafe_core)
+target_link_options(semsafe PRIVATE -Wl,--exclude-libs,ALL -Wl,--no-undefined)
+target_compile_options(semsafe PRIVATE ${SEMSAFE_WARNING_FLAGS})
+target_compile_definitions(semsafe PRIVATE SEMSAFE_BUILDING_LIBRARY)
+set_target_properties(semsafe PROPERTIES
+  VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR} EXPORT_NAME semsafe)
+
+# --- command-line tools ----------------------------------------------------------------------------
+add_executable(semsafe-info examples/semsafe_info.cpp)
+target_link_libraries(semsafe-info PRIVATE semsafe::core)
+target_compile_options(semsafe-info PRIVATE ${SEMSAFE_WARNING_FLAGS})
+
+# --- install + package config ----------------------------------------------------------------------
+install(TARGETS semsafe semsafe-info EXPORT semsafeTargets
+  LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(FILES capi/semsafe.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(DIRECTORY models/ DESTINATION ${CMAKE_INSTALL_DATADIR}/semsafe/models)
+install(EXPORT semsafeTargets NAMESPACE semsafe:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/semsafe)
+configure_package_config_file(cmake/semsafeConfig.cmake.in
+  ${CMAKE_CURRENT_BINARY_DIR}/semsafeConfig.cmake INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/semsafe)
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/semsafeConfigVersion.cmake
+  COMPATIBILITY SameMajorVersion)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/semsafeConfig.cmake ${CMAKE_CURRENT_BINARY_DIR}/semsafeConfigVersion.cmake
+  DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/semsafe)
+configure_file(cmake/semsafe.pc.in ${CMAKE_CURRENT_BINARY_DIR}/semsafe.pc @ONLY)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/semsafe.pc DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig)
+
+# --- tests and benchmarks ----------------------------------------------------------------------------
+if(SEMSAFE_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+
+message(STATUS "semsafe ${PROJECT_VERSION}: DDS=${SEMSAFE_WITH_DDS} MuJoCo=${SEMSAFE_WITH_MUJOCO} "
+               "FCL=${fcl_FOUND} perception=${SEMSAFE_WITH_PERCEPTION} VLA=${SEMSAFE_WITH_VLA}")

@@ -1,0 +1,2 @@
+// Anchor translation unit for include/semsafe/error.hpp (header-only today).
+#include "semsafe/error.hpp"

@@ -1,0 +1,49 @@
+# The test suite. Each folder mirrors src/ and adds its tests with semsafe_add_test();
+# benchmarks (Google Benchmark, JSON output) live in tests/bench and are not run by ctest, except
+# a short smoke run labelled "bench-smoke" that checks they start and produce valid JSON.
+find_package(GTest REQUIRED)
+find_package(benchmark QUIET)
+find_package(orocos_kdl QUIET)
+
+add_library(semsafe_test_support STATIC support/alloc_counter.cpp support/test_paths.cpp)
+target_include_directories(semsafe_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/support)
+target_compile_definitions(semsafe_test_support PUBLIC
+  SEMSAFE_TEST_MODELS_DIR="${PROJECT_SOURCE_DIR}/models"
+  SEMSAFE_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data")
+target_link_libraries(semsafe_test_support PUBLIC semsafe::core)
+
+# semsafe_add_test(<name> SOURCES <files...> [LIBS <targets...>] [LABELS <labels...>])
+function(semsafe_add_test name)
+  cmake_parse_arguments(T "" "" "SOURCES;LIBS;LABELS" ${ARGN})
+  add_executable(${name} ${T_SOURCES})
+  target_link_libraries(${name} PRIVATE semsafe_test_support semsafe::core GTest::gtest GTest::gtest_main ${T_LIBS})
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/src)
+  target_compile_options(${name} PRIVATE ${SEMSAFE_WARNING_FLAGS})
+  add_test(NAME ${name} COMMAND ${name} --gtest_brief=1)
+  set_tests_properties(${name} PROPERTIES LABELS "${T_LABELS}" TIMEOUT 600)
+endfunction()
+
+# semsafe_add_benchmark(<name> SOURCES <files...> [LIBS <targets...>])
+function(semsafe_add_benchmark name)
+  cmake_parse_arguments(B "" "" "SOURCES;LIBS" ${ARGN})
+  if(NOT SEMSAFE_BUILD_BENCHMARKS OR NOT benchmark_FOUND)
+    return()
+  endif()
+  add_executable(${name} ${B_SOURCES})
+  target_link_libraries(${name} PRIVATE semsafe_test_support semsafe::core benchmark::benchmark ${B_LIBS})
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/src)
+  target_compile_options(${name} PRIVATE ${SEMSAFE_WARNING_FLAGS})
+  # Smoke run: every benchmark once, JSON out, checked for validity by the test itself.
+  add_test(NAME ${name}_smoke COMMAND ${CMAKE_COMMAND}
+    -DBENCH=$<TARGET_FILE:${name}> -DOUT=${CMAKE_CURRENT_BINARY_DIR}/${name}_smoke.json
+    -P ${CMAKE_CURRENT_SOURCE_DIR}/support/bench_smoke.cmake)
+  set_tests_properties(${name}_smoke PROPERTIES LABELS "bench-smoke" TIMEOUT 600)
+endfunction()
+
+# Every mirrored folder with a CMakeLists.txt joins the suite.
+file(GLOB _test_dirs LIST_DIRECTORIES true CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*)
+foreach(d IN LISTS _test_dirs)
+  if(IS_DIRECTORY ${d} AND EXISTS ${d}/CMakeLists.txt)
+    add_subdirectory(${d})
+  endif()
+endforeach()
