@@ -1,0 +1,179 @@
+// URDF → Model through urdfdom.
+//
+// Every movable joint (revolute, continuous) becomes one semsafe link; links attached by fixed
+// joints are merged into their moving parent (composite inertia, their frames and collision shapes
+// carried over). Every URDF link also becomes a named frame. Collision geometry is converted
+// conservatively: spheres stay spheres, a cylinder becomes the capsule that contains it, a box the
+// capsule along its longest axis that contains it; meshes are skipped with a note (fit capsules to
+// them with the geometry tools). Prismatic, floating and planar joints are rejected.
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <urdf_parser/urdf_parser.h>
+
+#include "semsafe/model.hpp"
+
+namespace semsafe {
+namespace {
+
+Iso3 to_iso(const urdf::Pose& p) {
+  double x, y, z, w;
+  p.rotation.getQuaternion(x, y, z, w);
+  Iso3 t = Iso3::Identity();
+  t.linear() = Eigen::Quaterniond(w, x, y, z).normalized().toRotationMatrix();
+  t.translation() = Vec3(p.position.x, p.position.y, p.position.z);
+  return t;
+}
+
+struct Builder {
+  const urdf::ModelInterface& urdf;
+  const UrdfOptions& options;
+  ModelDescription desc;
+
+  [[noreturn]] void fail(const std::string& where, const std::string& what) const {
+    throw Error(ErrorCode::kParse, "urdf " + urdf.getName() + ": " + where + ": " + what);
+  }
+
+  void add_shapes(const urdf::Link& link, int body, const Iso3& body_T_link) {
+    int k = 0;
+    for (const auto& col : link.collision_array) {
+      const std::string name = link.name + "_collision" + std::to_string(k++);
+      if (!col || !col->geometry) continue;
+      const Iso3 T = body_T_link * to_iso(col->origin);
+      CollisionShape s;
+      s.name = name;
+      switch (col->geometry->type) {
+        case urdf::Geometry::SPHERE: {
+          const auto& g = static_cast<const urdf::Sphere&>(*col->geometry);
+          s.type = CollisionShape::Type::kSphere;
+          s.a = s.b = T.translation();
+          s.radius = g.radius;
+          break;
+        }
+        case urdf::Geometry::CYLINDER: {
+          const auto& g = static_cast<const urdf::Cylinder&>(*col->geometry);
+          s.type = CollisionShape::Type::kCapsule;
+          s.a = T * Vec3(0, 0, -0.5 * g.length);
+          s.b = T * Vec3(0, 0, 0.5 * g.length);
+          s.radius = g.radius;
+          break;
+        }
+        case urdf::Geometry::BOX: {
+          const auto& g = static_cast<const urdf::Box&>(*col->geometry);
+          Vec3 h(0.5 * g.dim.x, 0.5 * g.dim.y, 0.5 * g.dim.z);
+          int ax = 0;
+          h.maxCoeff(&ax);
+          Vec3 e = Vec3::Zero();
+          e[ax] = h[ax];
+          Vec3 rest = h;
+          rest[ax] = 0.0;
+          s.type = CollisionShape::Type::kCapsule;
+          s.a = T * (-e);
+          s.b = T * e;
+          s.radius = rest.norm();
+          desc.notes.push_back(name + ": box converted to a bounding capsule");
+          break;
+        }
+        default:
+          desc.notes.push_back(name + ": mesh collision geometry skipped (fit capsules to it with semsafe::geometry::fit_capsule)");
+          continue;
+      }
+      if (body < 0) desc.base_collision.push_back(s);
+      else desc.links[static_cast<std::size_t>(body)].collision.push_back(s);
+    }
+  }
+
+  // Visits `link`, which is rigidly attached to semsafe body `body` (−1 = base) at body_T_link.
+  void visit(const urdf::Link& link, int body, const Iso3& body_T_link) {
+    desc.frames.push_back(FrameSpec{link.name, body, body_T_link});
+    if (link.inertial && body >= 0) {
+      Inertia in;
+      in.mass = link.inertial->mass;
+      const auto& i = *link.inertial;
+      in.rotational << i.ixx, i.ixy, i.ixz, i.ixy, i.iyy, i.iyz, i.ixz, i.iyz, i.izz;
+      in = in.transformed(body_T_link * to_iso(i.origin));
+      LinkSpec& L = desc.links[static_cast<std::size_t>(body)];
+      L.inertia = L.inertia.mass > 0.0 ? L.inertia.combined(in) : in;
+    } else if (link.inertial && body < 0 && link.inertial->mass > 0.0) {
+      desc.notes.push_back("inertia of base link '" + link.name + "' ignored (fixed base)");
+    }
+    add_shapes(link, body, body_T_link);
+    for (const auto& joint : link.child_joints) {
+      const urdf::LinkConstSharedPtr child = urdf.getLink(joint->child_link_name);
+      if (!child) fail("joint " + joint->name, "child link '" + joint->child_link_name + "' not found");
+      const Iso3 X = body_T_link * to_iso(joint->parent_to_joint_origin_transform);
+      switch (joint->type) {
+        case urdf::Joint::FIXED:
+          visit(*child, body, X);
+          break;
+        case urdf::Joint::REVOLUTE:
+        case urdf::Joint::CONTINUOUS: {
+          LinkSpec L;
+          L.name = child->name;
+          L.joint_name = joint->name;
+          L.parent = body;
+          L.joint_placement = X;
+          L.axis = Vec3(joint->axis.x, joint->axis.y, joint->axis.z);
+          L.continuous = joint->type == urdf::Joint::CONTINUOUS;
+          if (!joint->limits) fail("joint " + joint->name, "has no <limit> (effort and velocity are required)");
+          L.limits.position_min = L.continuous ? -INFINITY : joint->limits->lower;
+          L.limits.position_max = L.continuous ? INFINITY : joint->limits->upper;
+          L.limits.velocity_max = joint->limits->velocity;
+          L.limits.torque_max = joint->limits->effort;
+          L.limits.acceleration_max = options.acceleration_limit;
+          desc.links.push_back(L);
+          const int id = static_cast<int>(desc.links.size()) - 1;
+          visit(*child, id, Iso3::Identity());
+          if (!(desc.links[static_cast<std::size_t>(id)].inertia.mass > 0.0))
+            fail("link " + child->name, "moving link (with its fixed children) has no mass");
+          break;
+        }
+        case urdf::Joint::PRISMATIC:
+          fail("joint " + joint->name, "unsupported joint type 'prismatic' (semsafe supports revolute, continuous, fixed)");
+        case urdf::Joint::FLOATING:
+          fail("joint " + joint->name, "unsupported joint type 'floating' (semsafe supports revolute, continuous, fixed)");
+        case urdf::Joint::PLANAR:
+          fail("joint " + joint->name, "unsupported joint type 'planar' (semsafe supports revolute, continuous, fixed)");
+        default:
+          fail("joint " + joint->name, "unknown joint type");
+      }
+    }
+  }
+};
+
+}  // namespace
+
+Model Model::from_urdf_string(const std::string& xml, const UrdfOptions& options) {
+  if (xml.find("<robot") == std::string::npos) throw Error(ErrorCode::kParse, "urdf: no <robot> element");
+  const urdf::ModelInterfaceSharedPtr urdf = urdf::parseURDF(xml);
+  if (!urdf) throw Error(ErrorCode::kParse, "urdf: urdfdom could not parse the document (malformed XML or URDF)");
+  urdf::LinkConstSharedPtr root = urdf->getRoot();
+  if (!options.base_link.empty()) {
+    root = urdf->getLink(options.base_link);
+    if (!root) throw Error(ErrorCode::kParse, "urdf " + urdf->getName() + ": base link '" + options.base_link + "' not found");
+  }
+  if (!root) throw Error(ErrorCode::kParse, "urdf " + urdf->getName() + ": no root link");
+  Builder b{*urdf, options, {}};
+  b.desc.name = urdf->getName();
+  b.visit(*root, -1, Iso3::Identity());
+  if (b.desc.links.empty()) throw Error(ErrorCode::kParse, "urdf " + urdf->getName() + ": no revolute or continuous joints");
+  bool has_base = false;
+  for (const FrameSpec& f : b.desc.frames) has_base = has_base || f.name == "base";
+  if (!has_base) b.desc.frames.push_back(FrameSpec{"base", -1, Iso3::Identity()});
+  return Model(std::move(b.desc));
+}
+
+Model Model::from_urdf_file(const std::string& path, const UrdfOptions& options) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw Error(ErrorCode::kIo, "cannot open '" + path + "'");
+  std::ostringstream s;
+  s << in.rdbuf();
+  try {
+    return from_urdf_string(s.str(), options);
+  } catch (const Error& e) {
+    throw Error(e.code(), path + ": " + e.what());
+  }
+}
+
+}  // namespace semsafe
