@@ -1,0 +1,2 @@
+# QP solver tests (src/qp): dense active-set, sparse ADMM, cvxopt cross-check, benchmarks.
+semsafe_add_test(semsafe_test_qp_dense SOURCES dense_qp_test.cpp LABELS qp)
