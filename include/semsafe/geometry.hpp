@@ -47,6 +47,7 @@
 //   (libccd 2.1 as shipped by Debian has no GJK distance function, and its EPA allocates; MPR does
 //   not — tests/geometry proves it with the allocation counter.)
 #include <Eigen/Core>
+#include <Eigen/Geometry>
 
 #include <array>
 #include <cstdint>

@@ -126,14 +126,26 @@ ConvexPolytope ConvexPolytope::from_vertices(std::span<const Vec3> input) {
     pl.d = mx;
   }
 
-  // Vertices: points on three facets with independent normals.
+  // Vertices: points on three facets with independent normals. A supporting plane that touches
+  // the hull only along an edge (possible when a non-extreme point lies within eps of it) is not a
+  // facet: drop planes with fewer than three vertices and repeat until stable.
   std::vector<Vec3> verts;
-  for (const Vec3& p : pts) {
-    Mat3 m = Mat3::Zero();
-    for (const Plane3& pl : planes)
-      if (std::abs(pl.n.dot(p) - pl.d) <= eps) m += pl.n * pl.n.transpose();
-    const Eigen::SelfAdjointEigenSolver<Mat3> es(m, Eigen::EigenvaluesOnly);
-    if (es.eigenvalues()[0] > 1e-6) verts.push_back(p);
+  for (;;) {
+    verts.clear();
+    for (const Vec3& p : pts) {
+      Mat3 m = Mat3::Zero();
+      for (const Plane3& pl : planes)
+        if (std::abs(pl.n.dot(p) - pl.d) <= eps) m += pl.n * pl.n.transpose();
+      const Eigen::SelfAdjointEigenSolver<Mat3> es(m, Eigen::EigenvaluesOnly);
+      if (es.eigenvalues()[0] > 1e-12) verts.push_back(p);
+    }
+    const std::size_t before = planes.size();
+    std::erase_if(planes, [&](const Plane3& pl) {
+      int on = 0;
+      for (const Vec3& v : verts) on += std::abs(pl.n.dot(v) - pl.d) <= eps ? 1 : 0;
+      return on < 3;
+    });
+    if (planes.size() == before) break;
   }
   if (static_cast<int>(verts.size()) > kMaxVertices)
     fail(ErrorCode::kCapacity, where,
