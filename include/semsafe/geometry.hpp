@@ -282,7 +282,8 @@ std::array<double, 2> closest_segment_parameters(const Vec3& p0, const Vec3& p1,
 // direction of the longest point pair; for each axis, the radius is the exact minimum enclosing
 // circle of the points projected on the orthogonal plane (Welzl), then radii up to 3× that are
 // scanned and for each the segment is the shortest one along the axis for which every point lies
-// inside (end caps included). The candidate of smallest volume wins. Every input point is guaranteed to lie within radius of the segment: the
+// inside (end caps included). The candidate of smallest volume wins; the minimum enclosing ball
+// (a zero-length capsule) is a candidate too, so the result is never larger than fit_sphere's. Every input point is guaranteed to lie within radius of the segment: the
 // radius is finally inflated by `inflation_m` (default 1e-9 m plus relative 1e-12) to absorb
 // rounding. Throws semsafe::Error (kInvalidArgument) for an empty set, kNotFinite for NaN/Inf.
 // A single point (or coincident points) gives a zero-length capsule of radius inflation_m.

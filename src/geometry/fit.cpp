@@ -140,8 +140,10 @@ Capsule fit_capsule(std::span<const Vec3> points, double inflation_m) {
     if (chord.norm() > 0.0) axes.push_back(chord.normalized());
   }
 
-  Capsule best;
-  double best_volume = std::numeric_limits<double>::infinity();
+  // The minimum enclosing ball (a zero-length capsule) is the first candidate.
+  const Ball ball = min_ball(std::vector<Vec3>(points.begin(), points.end()));
+  Capsule best{ball.c, ball.c, ball.r};
+  double best_volume = 4.0 / 3.0 * std::numbers::pi * ball.r * ball.r * ball.r;
   std::vector<Vec3> projected(n);
   std::vector<double> rho(n), along(n);
   for (const Vec3& u : axes) {
