@@ -40,9 +40,15 @@ function(semsafe_add_benchmark name)
   set_tests_properties(${name}_smoke PROPERTIES LABELS "bench-smoke" TIMEOUT 600)
 endfunction()
 
-# Every mirrored folder with a CMakeLists.txt joins the suite.
+# Every mirrored folder with a CMakeLists.txt joins the suite (or only those named in
+# SEMSAFE_TEST_ONLY, a ;-list such as "model;dynamics", for quick partial builds).
+set(SEMSAFE_TEST_ONLY "" CACHE STRING "Only build these test folders (empty = all)")
 file(GLOB _test_dirs LIST_DIRECTORIES true CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*)
 foreach(d IN LISTS _test_dirs)
+  get_filename_component(_name ${d} NAME)
+  if(SEMSAFE_TEST_ONLY AND NOT _name IN_LIST SEMSAFE_TEST_ONLY)
+    continue()
+  endif()
   if(IS_DIRECTORY ${d} AND EXISTS ${d}/CMakeLists.txt)
     add_subdirectory(${d})
   endif()

@@ -50,11 +50,10 @@ struct Data {
   double lambda_min_eig = 0;  // smallest eigenvalue of J M⁻¹ Jᵀ seen by osc_terms
   double lambda_damping = 0;  // damping λ² that osc_terms applied
   // --- internal RNEA / CRBA scratch ---
-  std::vector<Mat3> Iw;       // rotational inertia about the CoM, world axes
   std::vector<Vec3> w, wd, a, f, n;
   std::vector<double> cm;     // composite mass
-  std::vector<Vec3> cc;       // composite CoM
-  std::vector<Mat3> cI;       // composite rotational inertia about cc
+  std::vector<Vec3> cc;       // composite first moment m·c (world)
+  std::vector<Mat3> cI;       // composite rotational inertia about the world origin
   Eigen::VectorXd tmp;
 };
 

@@ -31,7 +31,6 @@ Data::Data(const Model& model) : dof(model.dof()) {
   Jbar = Eigen::MatrixXd::Zero(dof, 6);
   N = Eigen::MatrixXd::Identity(dof, dof);
   MinvJt = Eigen::MatrixXd::Zero(dof, 6);
-  Iw.assign(n, Mat3::Zero());
   w.assign(n, Vec3::Zero());
   wd.assign(n, Vec3::Zero());
   a.assign(n, Vec3::Zero());
@@ -62,7 +61,10 @@ inline Mat3 rotate_about(const Mat3& R0, const CompiledLink& c, double q) noexce
 
 }  // namespace
 
-void forward_kinematics(const Model& model, Data& d, const Eigen::Ref<const Eigen::VectorXd>& q) noexcept {
+namespace {
+
+// Link poses, axes and CoMs only (what RNEA and CRBA need; named frames are skipped).
+void link_kinematics(const Model& model, Data& d, const double* q) noexcept {
   const Mat3 base_R = model.base().linear();
   const Vec3 base_p = model.base().translation();
   for (int j = 0; j < d.dof; ++j) {
@@ -76,6 +78,12 @@ void forward_kinematics(const Model& model, Data& d, const Eigen::Ref<const Eige
     d.R[J] = rotate_about(RX, c, q[j]);
     d.com[J] = d.p[J] + d.R[J] * c.com;
   }
+}
+
+}  // namespace
+
+void forward_kinematics(const Model& model, Data& d, const Eigen::Ref<const Eigen::VectorXd>& q) noexcept {
+  link_kinematics(model, d, q.data());
   const auto& frames = model.frames();
   for (std::size_t f = 0; f < frames.size(); ++f) {
     const FrameSpec& fr = frames[f];
@@ -172,10 +180,12 @@ void rnea_pass(const Model& model, Data& d, const double* qd, const double* qdd,
     }
     const Vec3 rc = d.com[J] - d.p[J];
     const Vec3 ac = d.a[J] + d.wd[J].cross(rc) + d.w[J].cross(d.w[J].cross(rc));
-    d.Iw[J].noalias() = d.R[J] * c.I_com * d.R[J].transpose();
     d.f[J] = c.mass * ac;
-    // Moment about the link origin: I ω̇ + ω × I ω about the CoM, moved to the origin.
-    d.n[J] = d.Iw[J] * d.wd[J] + d.w[J].cross(d.Iw[J] * d.w[J]) + rc.cross(d.f[J]);
+    // Moment about the link origin: I ω̇ + ω × I ω about the CoM (evaluated in link axes, which
+    // is cheaper than rotating the inertia), moved to the origin.
+    const Vec3 wl = d.R[J].transpose() * d.w[J];
+    const Vec3 wdl = d.R[J].transpose() * d.wd[J];
+    d.n[J] = d.R[J] * (c.I_com * wdl + wl.cross(c.I_com * wl)) + rc.cross(d.f[J]);
   }
   if (wrench_frame >= 0) {
     const FrameSpec& fr = model.frames()[static_cast<std::size_t>(wrench_frame)];
@@ -203,57 +213,57 @@ void rnea_pass(const Model& model, Data& d, const double* qd, const double* qdd,
 const Eigen::VectorXd& rnea(const Model& model, Data& d, const Eigen::Ref<const Eigen::VectorXd>& q,
                             const Eigen::Ref<const Eigen::VectorXd>& qd, const Eigen::Ref<const Eigen::VectorXd>& qdd,
                             int wrench_frame, const Vector6d& wrench) noexcept {
-  forward_kinematics(model, d, q);
+  if (wrench_frame >= 0) forward_kinematics(model, d, q);
+  else link_kinematics(model, d, q.data());
   rnea_pass(model, d, qd.data(), qdd.data(), true, wrench_frame, wrench, d.tau);
   return d.tau;
 }
 
 const Eigen::VectorXd& gravity(const Model& model, Data& d, const Eigen::Ref<const Eigen::VectorXd>& q) noexcept {
-  forward_kinematics(model, d, q);
+  link_kinematics(model, d, q.data());
   rnea_pass(model, d, nullptr, nullptr, true, -1, Vector6d::Zero(), d.g);
   return d.g;
 }
 
 const Eigen::VectorXd& nonlinear_effects(const Model& model, Data& d, const Eigen::Ref<const Eigen::VectorXd>& q,
                                          const Eigen::Ref<const Eigen::VectorXd>& qd) noexcept {
-  forward_kinematics(model, d, q);
+  link_kinematics(model, d, q.data());
   rnea_pass(model, d, qd.data(), nullptr, true, -1, Vector6d::Zero(), d.nle);
   return d.nle;
 }
 
 const Eigen::MatrixXd& crba_from_kinematics(const Model& model, Data& d) noexcept {
+  // Composite bodies as (mass m, first moment h = m·c, rotational inertia about the world origin
+  // I₀), so that folding a child into its parent is a plain sum.
   const int n = d.dof;
   for (int j = 0; j < n; ++j) {
     const auto J = static_cast<std::size_t>(j);
     const CompiledLink& c = model.compiled(j);
+    const Vec3& x = d.com[J];
     d.cm[J] = c.mass;
-    d.cc[J] = d.com[J];
+    d.cc[J] = c.mass * x;
     d.cI[J].noalias() = d.R[J] * c.I_com * d.R[J].transpose();
+    d.cI[J] += c.mass * (x.squaredNorm() * Mat3::Identity() - x * x.transpose());
   }
-  // Composite bodies: fold each link into its parent (children have larger indices).
   for (int j = n - 1; j >= 0; --j) {
     const int par = model.compiled(j).parent;
     if (par < 0) continue;
     const auto J = static_cast<std::size_t>(j), P = static_cast<std::size_t>(par);
-    const double m = d.cm[P] + d.cm[J];
-    const Vec3 c = (d.cm[P] * d.cc[P] + d.cm[J] * d.cc[J]) / m;
-    const Vec3 dp = d.cc[P] - c, dj = d.cc[J] - c;
-    d.cI[P] += d.cI[J] + d.cm[P] * (dp.squaredNorm() * Mat3::Identity() - dp * dp.transpose()) +
-               d.cm[J] * (dj.squaredNorm() * Mat3::Identity() - dj * dj.transpose());
-    d.cm[P] = m;
-    d.cc[P] = c;
+    d.cm[P] += d.cm[J];
+    d.cc[P] += d.cc[J];
+    d.cI[P] += d.cI[J];
   }
-  d.M.setZero();
+  d.M.setZero();  // pairs of joints on different branches of a tree stay zero
   for (int i = 0; i < n; ++i) {
     const auto I = static_cast<std::size_t>(i);
     const Vec3& z = d.axis[I];
-    // Unit q̈_i accelerates composite body i about axis z through p_i (at rest, no gravity):
-    // force f on its CoM and moment nc about its CoM.
-    const Vec3 f = d.cm[I] * z.cross(d.cc[I] - d.p[I]);
-    const Vec3 nc = d.cI[I] * z;
+    // Unit q̈_i rotates composite body i about the axis (z, p_i) from rest: its linear momentum
+    // rate P and its angular momentum rate about the world origin L₀; M_ji = z_j · (L₀ − p_j × P).
+    const Vec3 P = z.cross(d.cc[I] - d.cm[I] * d.p[I]);
+    const Vec3 L0 = d.cI[I] * z - d.cc[I].cross(z.cross(d.p[I]));
     for (int j = i; j >= 0; j = model.compiled(j).parent) {
       const auto J = static_cast<std::size_t>(j);
-      const double mji = d.axis[J].dot(nc + (d.cc[I] - d.p[J]).cross(f));
+      const double mji = d.axis[J].dot(L0 - d.p[J].cross(P));
       d.M(j, i) = mji;
       d.M(i, j) = mji;
     }
@@ -262,7 +272,7 @@ const Eigen::MatrixXd& crba_from_kinematics(const Model& model, Data& d) noexcep
 }
 
 const Eigen::MatrixXd& crba(const Model& model, Data& d, const Eigen::Ref<const Eigen::VectorXd>& q) noexcept {
-  forward_kinematics(model, d, q);
+  link_kinematics(model, d, q.data());
   return crba_from_kinematics(model, d);
 }
 
@@ -324,7 +334,7 @@ void osc_terms(Data& d, const Eigen::Ref<const Matrix6Xd>& J, double eps, double
 const Eigen::VectorXd& forward_dynamics(const Model& model, Data& d, const Eigen::Ref<const Eigen::VectorXd>& q,
                                         const Eigen::Ref<const Eigen::VectorXd>& qd,
                                         const Eigen::Ref<const Eigen::VectorXd>& tau) noexcept {
-  forward_kinematics(model, d, q);
+  link_kinematics(model, d, q.data());
   crba_from_kinematics(model, d);
   rnea_pass(model, d, qd.data(), nullptr, true, -1, Vector6d::Zero(), d.nle);
   cholesky(d);
