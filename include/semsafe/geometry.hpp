@@ -39,11 +39,17 @@
 //   polytope – sphere/capsule     own GJK (terminates exactly on polytopes; relative tolerance
 //                                 1e-13) for separation; exact separating-axis minimum over face
 //                                 normals and axis × edge directions for penetration.
-//   polytope/box – polytope/box   own GJK for separation; libccd MPR (ccdMPRPenetration) for the
-//                                 penetration direction, after which the depth is recomputed exactly
-//                                 as the overlap of the support intervals along that direction. This
-//                                 depth is an upper bound of the true penetration depth, so the
-//                                 reported negative distance is conservative (status kApproximate).
+//   polytope/box – polytope/box   own GJK for separation. Penetration: exact SAT over both
+//                                 shapes' facet normals and all edge-direction cross products
+//                                 when (#edge directions A)·(#edge directions B) ≤ 256 (box–box,
+//                                 box–small polytope); otherwise libccd MPR (ccdMPRPenetration)
+//                                 gives a direction, the facet normals of both are added as
+//                                 candidates, and the exact overlap along the best candidate is
+//                                 reported (status kApproximate): an upper bound of the true
+//                                 depth, so the negative distance is conservative.
+//   Witnesses of hull–hull penetration are exact for vertex–facet and edge–edge contacts; for
+//   parallel facets/edges the middle of the two deepest features is used, and if that point is not
+//   on both shapes (within 1e-9 × size) the status is kApproximate.
 //   (libccd 2.1 as shipped by Debian has no GJK distance function, and its EPA allocates; MPR does
 //   not — tests/geometry proves it with the allocation counter.)
 #include <Eigen/Core>
@@ -181,8 +187,9 @@ class ConvexPolytope {
 
 enum class QueryStatus : std::uint8_t {
   kOk = 0,        // exact to rounding (closed forms, exact SAT) or GJK converged to 1e-13 relative
-  kApproximate,   // polytope/box–polytope/box penetration (MPR direction, exact depth along it:
-                  // conservative) or GJK hit its iteration cap (distance still an upper bound)
+  kApproximate,   // hull–hull penetration on the MPR path (depth ≥ true depth: conservative), or a
+                  // hull–hull witness pair not verified on both surfaces, or GJK hit its iteration
+                  // cap (128; never seen in tests — the distance may then over-estimate)
   kNotFinite,     // an input was NaN/Inf; distance = NaN
   kInvalidShape,  // empty polytope, negative radius/extent, or a pair that has no distance
                   // (plane–plane); distance = NaN
@@ -194,7 +201,7 @@ struct DistanceResult {
   Vec3 point_b = Vec3::Zero();    // on the surface of the second argument, world
   Vec3 normal = Vec3::UnitZ();    // unit; +gradient of distance w.r.t. translating the second shape
   QueryStatus status = QueryStatus::kOk;
-  std::uint16_t iterations = 0;   // GJK/MPR iterations (0 for closed forms)
+  std::uint16_t iterations = 0;   // GJK iterations (0 for closed forms)
 
   bool ok() const noexcept { return status == QueryStatus::kOk || status == QueryStatus::kApproximate; }
   // The same result seen with the arguments swapped.
@@ -226,12 +233,12 @@ DistanceResult distance(const Plane& a, const ConvexPolytope& b) noexcept;
 // or axis × edge direction of least penetration (ties: first box axis x, y, z, + before −).
 DistanceResult distance(const Box& a, const Sphere& b) noexcept;
 DistanceResult distance(const Box& a, const Capsule& b) noexcept;
-// Box–box (GJK; penetration via MPR, kApproximate).
+// Box–box (GJK; exact SAT penetration).
 DistanceResult distance(const Box& a, const Box& b) noexcept;
 // Polytope–sphere/capsule (GJK + exact SAT penetration).
 DistanceResult distance(const ConvexPolytope& a, const Sphere& b) noexcept;
 DistanceResult distance(const ConvexPolytope& a, const Capsule& b) noexcept;
-// Polytope–box/polytope (GJK; penetration via MPR, kApproximate).
+// Polytope–box/polytope (GJK; penetration by exact SAT or MPR, see the top).
 DistanceResult distance(const ConvexPolytope& a, const Box& b) noexcept;
 DistanceResult distance(const ConvexPolytope& a, const ConvexPolytope& b) noexcept;
 
