@@ -63,13 +63,9 @@ TEST(FitCapsule, BoxMeshIsContainedAndTight) {
   const auto mesh = box_mesh(h, R, c, 6);
   const Capsule cap = fit_capsule(mesh);
   for (const Vec3& p : mesh) EXPECT_LE(segment_distance(cap, p), cap.radius);
-  // The whole solid box is inside (its corners are mesh points; the capsule is convex).
-  const Box box{c, R, h};
-  EXPECT_LE(std::abs((cap.b - cap.a).normalized().dot(R.col(2))), 1.0);
+  // The whole solid box is inside: its corners are mesh points and the capsule is convex.
   EXPECT_GT(std::abs((cap.b - cap.a).normalized().dot(R.col(2))), 1.0 - 1e-9);  // axis = long box axis
   EXPECT_NEAR(cap.radius, std::hypot(h.x(), h.y()), 1e-6);                      // circumscribed square
-  // The box is inside the capsule: distance(capsule core, box) penetration ≥ ... check corners only.
-  (void)box;
 }
 
 TEST(FitCapsule, DegenerateInputs) {
