@@ -70,6 +70,10 @@ struct SparseSettings {
   // Stage-1 ADMM tolerance before the first polish attempt; if that polish is rejected, ADMM
   // continues to eps_abs/eps_rel and polishes again.
   double polish_first_eps = 1e-3;
+  // Warm solves first polish on the previous active set; a rejected candidate is corrected
+  // (primal-dual active-set rule: release wrong-sign multipliers, add violated rows) up to this
+  // many times before falling back to ADMM. Each attempt costs one numeric factorisation.
+  int warm_active_set_corrections = 3;
   double polish_active_tolerance = 0.0;  // extra margin when guessing the active set
 };
 

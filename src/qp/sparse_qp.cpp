@@ -198,6 +198,8 @@ struct SparseQpSolver::Workspace {
 
   Status run(const SparseProblemView& p, Result& res, bool warm) noexcept;
   bool polish_solution(Eigen::VectorXd& xpol, Eigen::VectorXd& ypol) noexcept;
+  void guess_active_set() noexcept;
+  bool correct_active_set(const Eigen::VectorXd& xpol, const Eigen::VectorXd& ypol) noexcept;
   void residuals(const Eigen::VectorXd& xv, const Eigen::VectorXd& yv, double& prim, double& dual) noexcept;
 };
 
@@ -215,8 +217,7 @@ void SparseQpSolver::Workspace::residuals(const Eigen::VectorXd& xv, const Eigen
 
 // Equality-constrained solve on the guessed active set with iterative refinement. Writes the
 // candidate into (xpol, ypol); returns false when it is not primal/dual feasible.
-bool SparseQpSolver::Workspace::polish_solution(Eigen::VectorXd& xpol, Eigen::VectorXd& ypol) noexcept {
-  int n_act = 0;
+void SparseQpSolver::Workspace::guess_active_set() noexcept {
   for (int i = 0; i < M; ++i) {
     std::uint8_t s = 0;
     if (lo[i] == hi[i]) {
@@ -227,9 +228,31 @@ bool SparseQpSolver::Workspace::polish_solution(Eigen::VectorXd& xpol, Eigen::Ve
       s = 2;
     }
     pol_state[size_t(i)] = s;
-    n_act += s != 0;
   }
-  (void)n_act;
+}
+
+// Primal-dual active-set correction from a rejected polish candidate: release active rows whose
+// multiplier has the wrong sign, activate violated inactive rows. Returns false if nothing changed.
+bool SparseQpSolver::Workspace::correct_active_set(const Eigen::VectorXd& xpol, const Eigen::VectorXd& ypol) noexcept {
+  mul_A(xpol, Ax);
+  const double scale = 1.0 + xpol.head(n).cwiseAbs().maxCoeff();
+  bool changed = false;
+  for (int i = 0; i < M; ++i) {
+    std::uint8_t& s = pol_state[size_t(i)];
+    std::uint8_t t = s;
+    if (s == 1 && ypol[i] > 0.0) t = 0;
+    if (s == 2 && ypol[i] < 0.0) t = 0;
+    if (s == 0) {
+      if (lo[i] != -kInf && Ax[i] < lo[i] - 1e-9 * scale) t = 1;
+      if (hi[i] != kInf && Ax[i] > hi[i] + 1e-9 * scale) t = 2;
+    }
+    changed = changed || t != s;
+    s = t;
+  }
+  return changed;
+}
+
+bool SparseQpSolver::Workspace::polish_solution(Eigen::VectorXd& xpol, Eigen::VectorXd& ypol) noexcept {
   if (!factorize(true)) return false;
   xpol.head(n).setZero();
   ypol.head(M).setZero();
@@ -239,10 +262,18 @@ bool SparseQpSolver::Workspace::polish_solution(Eigen::VectorXd& xpol, Eigen::Ve
     mul_At(ypol, Aty);
     mul_A(xpol, Ax);
     for (int j = 0; j < n; ++j) rhs[j] = -prob->q[j] - Px[j] - Aty[j];
+    double rmax = 0.0, bmax = 0.0;
+    for (int j = 0; j < n; ++j) {
+      rmax = std::max(rmax, std::abs(rhs[j]));
+      bmax = std::max(bmax, std::abs(prob->q[j]));
+    }
     for (int i = 0; i < M; ++i) {
       const std::uint8_t s = pol_state[size_t(i)];
       rhs[n + i] = s == 0 ? 0.0 : ((s == 2 ? hi[i] : lo[i]) - Ax[i]);
+      rmax = std::max(rmax, std::abs(rhs[n + i]));
+      if (s != 0) bmax = std::max(bmax, std::abs(s == 2 ? hi[i] : lo[i]));
     }
+    if (it > 0 && rmax <= 1e-14 * (1.0 + bmax)) break;  // refinement converged
     kkt_solve();
     for (int j = 0; j < n; ++j) xpol[j] += sol[j];
     for (int i = 0; i < M; ++i) {
@@ -283,7 +314,10 @@ Status SparseQpSolver::Workspace::run(const SparseProblemView& p, Result& res, b
   const bool values_changed =
       std::memcmp(P_fact.data(), p.P_upper.values, sizeof(double) * P_fact.size()) != 0 ||
       std::memcmp(A_fact.data(), p.A.values, sizeof(double) * A_fact.size()) != 0;
-  if (factor != Factor::kAdmm || values_changed || rho_inv != rho_fact) {
+  const bool warm_ok = warm && res.n() == n && res.m() == m;
+  const bool warm_polish = warm_ok && st.polish;
+  if (values_changed || rho_inv != rho_fact) factor = Factor::kNone;
+  if (!warm_polish && factor != Factor::kAdmm) {
     if (!factorize(false)) {
       res.status = Status::kNotConvex;
       res.iterations = 0;
@@ -293,7 +327,7 @@ Status SparseQpSolver::Workspace::run(const SparseProblemView& p, Result& res, b
     ++res.factorizations;
   }
   // Initial iterates.
-  if (warm && res.n() == n && res.m() == m) {
+  if (warm_ok) {
     x.head(n) = ResultAccess::x(res).head(n);
     y.head(m) = ResultAccess::y(res).head(m);
     y.segment(m, n) = ResultAccess::z(res).head(n);
@@ -396,7 +430,7 @@ Status SparseQpSolver::Workspace::run(const SparseProblemView& p, Result& res, b
   };
 
   bool polished = false;
-  auto try_polish = [&]() {
+  auto try_polish = [&](bool strict) {
     // xp/yp hold the candidate; it replaces ADMM's iterate only if it is feasible and at least as
     // accurate. The polish factorisation replaces the ADMM one (refactorised when needed).
     ++res.factorizations;
@@ -406,8 +440,9 @@ Status SparseQpSolver::Workspace::run(const SparseProblemView& p, Result& res, b
     residuals(x, y, prim, dual);
     const double scale = 1.0 + xp.head(n).cwiseAbs().maxCoeff();
     const double qscale = 1.0 + p.q.cwiseAbs().maxCoeff() + Px.head(n).cwiseAbs().maxCoeff();
-    if (pp <= std::max(std::min(prim, 1e-6 * scale), 1e-9 * scale) &&
-        pd <= std::max(std::min(dual, 1e-6 * qscale), 1e-9 * qscale)) {
+    const double p_ok = strict ? 1e-9 * scale : std::max(std::min(prim, 1e-6 * scale), 1e-9 * scale);
+    const double d_ok = strict ? 1e-9 * qscale : std::max(std::min(dual, 1e-6 * qscale), 1e-9 * qscale);
+    if (pp <= p_ok && pd <= d_ok) {
       x.head(n) = xp.head(n);
       y.head(M) = yp.head(M);
       return true;
@@ -416,18 +451,44 @@ Status SparseQpSolver::Workspace::run(const SparseProblemView& p, Result& res, b
   };
 
   Status status = Status::kIterationLimit;
-  if (st.polish) {
+  if (warm_polish) {
+    // The warm start's active set is usually still optimal from one tick to the next: polish on it
+    // first. Strict acceptance (primal feasible, multiplier signs right, stationarity to 1e-9)
+    // makes the result a KKT point, so no ADMM iteration is needed.
+    guess_active_set();
+    for (int attempt = 0; attempt <= st.warm_active_set_corrections; ++attempt) {
+      polished = try_polish(true);
+      if (polished || !correct_active_set(xp, yp)) break;
+    }
+    if (polished) status = Status::kSolved;
+  }
+  if (polished) {
+    // done
+  } else if (st.polish) {
+    if (factor != Factor::kAdmm) {
+      if (!factorize(false)) {
+        status = Status::kNotConvex;
+      } else {
+        ++res.factorizations;
+      }
+    }
     // Stage 1: a loose ADMM solution is usually enough to identify the active set.
-    status = admm(std::max(st.eps_abs, st.polish_first_eps), std::max(st.eps_rel, st.polish_first_eps));
+    if (status != Status::kNotConvex) {
+      status = admm(std::max(st.eps_abs, st.polish_first_eps), std::max(st.eps_rel, st.polish_first_eps));
+    }
     if (status == Status::kSolved) {
-      polished = try_polish();
+      guess_active_set();
+      polished = try_polish(false);
       if (!polished) {
         if (!factorize(false)) {
           status = Status::kNotConvex;
         } else {
           ++res.factorizations;
           status = admm(st.eps_abs, st.eps_rel);
-          if (status == Status::kSolved) polished = try_polish();
+          if (status == Status::kSolved) {
+            guess_active_set();
+            polished = try_polish(false);
+          }
         }
       }
     }
