@@ -115,6 +115,9 @@ write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/semsafeConfigVersio
   COMPATIBILITY SameMajorVersion)
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/semsafeConfig.cmake ${CMAKE_CURRENT_BINARY_DIR}/semsafeConfigVersion.cmake
   DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/semsafe)
+# relocatable .pc: the prefix is found relative to the .pc file itself
+file(RELATIVE_PATH SEMSAFE_PC_RELATIVE_PREFIX "/${CMAKE_INSTALL_LIBDIR}/pkgconfig" "/")
+string(REGEX REPLACE "/$" "" SEMSAFE_PC_RELATIVE_PREFIX "${SEMSAFE_PC_RELATIVE_PREFIX}")
 configure_file(cmake/semsafe.pc.in ${CMAKE_CURRENT_BINARY_DIR}/semsafe.pc @ONLY)
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/semsafe.pc DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig)
 

@@ -1,0 +1,5 @@
+cmake_minimum_required(VERSION 3.25)
+project(semsafe_consumer C)
+find_package(semsafe REQUIRED)
+add_executable(consumer consumer.c)
+target_link_libraries(consumer PRIVATE semsafe::semsafe)
