@@ -1,6 +1,7 @@
 # The test suite. Each folder mirrors src/ and adds its tests with semsafe_add_test();
 # benchmarks (Google Benchmark, JSON output) live in tests/bench and are not run by ctest, except
 # a short smoke run labelled "bench-smoke" that checks they start and produce valid JSON.
+set(SEMSAFE_TESTS_DIR ${CMAKE_CURRENT_SOURCE_DIR})
 find_package(GTest REQUIRED)
 find_package(benchmark QUIET)
 find_package(orocos_kdl QUIET)
@@ -36,7 +37,7 @@ function(semsafe_add_benchmark name)
   # Smoke run: every benchmark once, JSON out, checked for validity by the test itself.
   add_test(NAME ${name}_smoke COMMAND ${CMAKE_COMMAND}
     -DBENCH=$<TARGET_FILE:${name}> -DOUT=${CMAKE_CURRENT_BINARY_DIR}/${name}_smoke.json
-    -P ${CMAKE_CURRENT_SOURCE_DIR}/support/bench_smoke.cmake)
+    -P ${SEMSAFE_TESTS_DIR}/support/bench_smoke.cmake)
   set_tests_properties(${name}_smoke PROPERTIES LABELS "bench-smoke" TIMEOUT 600)
 endfunction()
 
