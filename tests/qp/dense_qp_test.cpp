@@ -206,7 +206,7 @@ TEST(DenseQp, IllConditionedUpTo1e8) {
   DenseQpSolver solver(20, 60);
   Result r(20, 60);
   for (double cond : {1e6, 1e7, 1e8}) {
-    for (int k = 0; k < 100; ++k) {
+    for (int k = 0; k < 300; ++k) {
       GenOptions o;
       o.n_max = 20;
       o.m_max = 60;
