@@ -11,12 +11,15 @@
 //   `step(period)` advances by one control period in n = ceil(period / max_substep_s) equal
 //   substeps (so the substep rate is ≥ 1 / max_substep_s, default 4 kHz: 8 substeps per 2 ms).
 // - Actuation per arm (ActuationMode):
-//   * kTorque: the commanded τ is applied as is after clamping to ±torque_max (flagged).
+//   * kTorque: the commanded τ is applied as is after clamping to ±torque_max (flagged), held
+//     constant over the control period (zero-order hold, as a 500 Hz torque interface does).
 //   * kVelocity (UR speedj-like): a commanded q̇_cmd (clamped to ±velocity_max, flagged) is tracked
-//     by an inner computed-torque velocity loop evaluated once per substep (zero-order hold):
+//     by an inner computed-torque velocity loop, modelled as continuous-time (evaluated at every
+//     integrator stage: a UR's joint servo loops run far faster than the 500 Hz command stream):
 //       q̈_des = clamp(ω_v (q̇_cmd − q̇), ±acceleration_max),  τ = M(q) q̈_des + c(q,q̇) + g(q) + b ⊙ q̇,
-//     clamped to ±torque_max. Without saturation the closed loop is first order per joint with
-//     bandwidth ω_v [rad/s] (time constant 1/ω_v, default 50 rad/s → 20 ms) and |q̈| ≤ acceleration_max.
+//     clamped to ±torque_max. Without torque saturation the closed loop is exactly first order per
+//     joint with bandwidth ω_v [rad/s] (time constant 1/ω_v, default 50 rad/s → 20 ms), |q̈| ≤
+//     acceleration_max holds exactly, and q̇ approaches q̇_cmd without overshoot.
 //     The loop does not know the external wrench: an unmodelled wrench causes a steady-state
 //     velocity error w / (M ω_v), as in any proportional velocity loop.
 //   * kPosition (UR servoj-like streaming): a commanded q_cmd (clamped into the position range,
@@ -93,7 +96,7 @@ struct ArmEvents {
   std::uint32_t last_step = 0;   // flags raised since the end of the previous step() up to the end of the last one
   std::uint32_t accumulated = 0;  // flags raised since construction or clear_events()
   std::uint64_t position_limit_hits = 0;   // number of (substep, joint) hard-stop engagements
-  std::uint64_t torque_clamps = 0;         // number of (substep or command, joint) torque clamps
+  std::uint64_t torque_clamps = 0;         // number of (command or substep, joint) torque clamps
   std::uint64_t rejected_commands = 0;
   double max_limit_penetration = 0.0;  // [rad] largest distance beyond a position limit before a clamp
   double max_velocity_ratio = 0.0;     // max over substeps and joints of |q̇_j| / velocity_max_j
@@ -177,10 +180,10 @@ class CellSimulator {
   std::uint64_t substeps_taken() const noexcept { return substeps_; }
   const Eigen::VectorXd& q(int arm) const noexcept { return arms_[static_cast<std::size_t>(arm)].q; }
   const Eigen::VectorXd& qd(int arm) const noexcept { return arms_[static_cast<std::size_t>(arm)].qd; }
-  // q̈ at the current state under the actuator torque of the last substep [rad/s²].
+  // q̈ at the current state under the current actuator torque [rad/s²].
   const Eigen::VectorXd& qdd(int arm) const noexcept { return arms_[static_cast<std::size_t>(arm)].obs.qdd; }
-  // Actuator torque applied over the last substep, after clamping [N·m] (excludes friction and
-  // the external wrench).
+  // Actuator torque at the current state, after clamping [N·m] (excludes friction and the external
+  // wrench): the held command in torque mode, the inner loop's output in velocity/position mode.
   const Eigen::VectorXd& applied_torque(int arm) const noexcept { return arms_[static_cast<std::size_t>(arm)].tau_act; }
   // The held command (after clamping) of the arm's mode.
   const Eigen::VectorXd& torque_command(int arm) const noexcept { return arms_[static_cast<std::size_t>(arm)].tau_cmd; }
@@ -242,9 +245,11 @@ class CellSimulator {
 
   Status check_arm(int arm) const noexcept;
   void raise(Arm& a, std::uint32_t flags) noexcept;
-  void actuation(Arm& a) noexcept;                            // fills a.tau_act from (q, q̇)
-  // q̈ into data.qdd (returned) and the non-conservative power into *power.
-  const Eigen::VectorXd& accel(Arm& a, const Eigen::VectorXd& q, const Eigen::VectorXd& qd, double* power) noexcept;
+  // Fills a.tau_act at (q, q̇); `record` counts torque clamps (first stage of a substep only).
+  void actuation(Arm& a, const Eigen::VectorXd& q, const Eigen::VectorXd& qd, bool record) noexcept;
+  // q̈ into a.dyn.qdd (returned) and the non-conservative power into *power.
+  const Eigen::VectorXd& accel(Arm& a, const Eigen::VectorXd& q, const Eigen::VectorXd& qd, double* power,
+                               bool first_stage) noexcept;
   bool substep(Arm& a, double h) noexcept;                    // false on a non-finite state
   void hard_stops(Arm& a) noexcept;
   void update_observables(Arm& a) noexcept;

@@ -107,7 +107,6 @@ CellSimulator::CellSimulator(const std::vector<Model>& models, const SimSettings
       if (a.cfg.viscous_friction.size() == 0) a.cfg.viscous_friction = b;  // keep the zero vector of size dof
     }
     a.has_friction = a.cfg.viscous_friction.size() != 0 && a.cfg.viscous_friction.maxCoeff() > 0.0;
-    actuation(a);
     update_observables(a);
     a.ev = ArmEvents{};
     a.pending = 0;
@@ -147,7 +146,6 @@ Status CellSimulator::set_state(int arm, const Eigen::Ref<const Eigen::VectorXd>
   a.qd_ff.setZero();
   a.qd_cmd.setZero();
   a.work = 0.0;
-  actuation(a);
   update_observables(a);
   return Status::kOk;
 }
@@ -327,9 +325,13 @@ Status CellSimulator::set_position_command(int arm, const Eigen::Ref<const Eigen
 
 // --- dynamics ------------------------------------------------------------------------------------
 
-// The actuator torque for the current substep (zero-order hold), from the held command and, in
-// velocity and position mode, the inner computed-torque loop at the substep's initial state.
-void CellSimulator::actuation(Arm& a) noexcept {
+// The actuator torque at state (q, q̇): the held command in torque mode; in velocity and position
+// mode the inner computed-torque loop evaluated at (q, q̇). The inner loop is modelled as a
+// continuous-time controller (evaluated at every integrator stage, like the joint servo loops of
+// a UR, which run far faster than the 500 Hz command stream), so that without saturation the closed
+// loop is exactly the documented linear system and the acceleration clamp holds exactly.
+// `record` counts the torque clamps (once per substep, at its first stage); flags are always raised.
+void CellSimulator::actuation(Arm& a, const Eigen::VectorXd& q, const Eigen::VectorXd& qd, bool record) noexcept {
   if (a.cfg.mode == ActuationMode::kTorque) {
     a.tau_act = a.tau_cmd;  // clamped when it was set
     return;
@@ -337,26 +339,27 @@ void CellSimulator::actuation(Arm& a) noexcept {
   Data& c = a.ctl;
   Eigen::VectorXd& qdd_des = a.qdd_des;
   if (a.cfg.mode == ActuationMode::kVelocity) {
-    qdd_des = a.cfg.velocity_bandwidth_rad_s * (a.qd_cmd - a.qd);
+    qdd_des = a.cfg.velocity_bandwidth_rad_s * (a.qd_cmd - qd);
   } else {
     const double w = a.cfg.position_bandwidth_rad_s;
-    qdd_des = (w * w) * (a.q_cmd - a.q) + (2.0 * a.cfg.position_damping_ratio * w) * (a.qd_ff - a.qd);
+    qdd_des = (w * w) * (a.q_cmd - q) + (2.0 * a.cfg.position_damping_ratio * w) * (a.qd_ff - qd);
   }
   if (clamp_symmetric(qdd_des, a.amax) > 0) raise(a, kAccelerationLimited);
-  crba(a.model, c, a.q);
-  nonlinear_effects(a.model, c, a.q, a.qd);
+  crba(a.model, c, q);
+  nonlinear_effects(a.model, c, q, qd);
   a.tau_act.noalias() = c.M * qdd_des;
   a.tau_act += c.nle;
-  if (a.has_friction) a.tau_act += a.cfg.viscous_friction.cwiseProduct(a.qd);  // the loop knows its friction
+  if (a.has_friction) a.tau_act += a.cfg.viscous_friction.cwiseProduct(qd);  // the loop knows its friction
   if (const int moved = clamp_symmetric(a.tau_act, a.tmax); moved > 0) {
     raise(a, kTorqueClamped);
-    a.ev.torque_clamps += static_cast<std::uint64_t>(moved);
+    if (record) a.ev.torque_clamps += static_cast<std::uint64_t>(moved);
   }
 }
 
 const Eigen::VectorXd& CellSimulator::accel(Arm& a, const Eigen::VectorXd& q, const Eigen::VectorXd& qd,
-                                            double* power) noexcept {
+                                            double* power, bool first_stage) noexcept {
   Data& d = a.dyn;
+  actuation(a, q, qd, first_stage);
   a.tau_net = a.tau_act;
   if (a.has_friction) a.tau_net -= a.cfg.viscous_friction.cwiseProduct(qd);
   if (a.has_wrench) {
@@ -374,7 +377,7 @@ const Eigen::VectorXd& CellSimulator::accel(Arm& a, const Eigen::VectorXd& q, co
 bool CellSimulator::substep(Arm& a, double h) noexcept {
   if (settings_.integrator == Integrator::kSemiImplicitEuler) {
     double p = 0.0;
-    const Eigen::VectorXd& qdd = accel(a, a.q, a.qd, &p);
+    const Eigen::VectorXd& qdd = accel(a, a.q, a.qd, &p, true);
     a.qd += h * qdd;
     a.q += h * a.qd;
     a.work += h * p;
@@ -382,19 +385,19 @@ bool CellSimulator::substep(Arm& a, double h) noexcept {
     // Classical RK4 on x = (q, q̇), ẋ = (q̇, q̈(q, q̇)); the work W is integrated as a third state
     // with Ẇ = τ_net · q̇ so that energy bookkeeping carries the integrator's own accuracy.
     a.kq[0] = a.qd;
-    a.kv[0] = accel(a, a.q, a.qd, &a.kw[0]);
+    a.kv[0] = accel(a, a.q, a.qd, &a.kw[0], true);
     a.qs = a.q + (0.5 * h) * a.kq[0];
     a.vs = a.qd + (0.5 * h) * a.kv[0];
     a.kq[1] = a.vs;
-    a.kv[1] = accel(a, a.qs, a.vs, &a.kw[1]);
+    a.kv[1] = accel(a, a.qs, a.vs, &a.kw[1], false);
     a.qs = a.q + (0.5 * h) * a.kq[1];
     a.vs = a.qd + (0.5 * h) * a.kv[1];
     a.kq[2] = a.vs;
-    a.kv[2] = accel(a, a.qs, a.vs, &a.kw[2]);
+    a.kv[2] = accel(a, a.qs, a.vs, &a.kw[2], false);
     a.qs = a.q + h * a.kq[2];
     a.vs = a.qd + h * a.kv[2];
     a.kq[3] = a.vs;
-    a.kv[3] = accel(a, a.qs, a.vs, &a.kw[3]);
+    a.kv[3] = accel(a, a.qs, a.vs, &a.kw[3], false);
     const double h6 = h / 6.0;
     a.q += h6 * (a.kq[0] + 2.0 * a.kq[1] + 2.0 * a.kq[2] + a.kq[3]);
     a.qd += h6 * (a.kv[0] + 2.0 * a.kv[1] + 2.0 * a.kv[2] + a.kv[3]);
@@ -433,6 +436,7 @@ void CellSimulator::hard_stops(Arm& a) noexcept {
 
 void CellSimulator::update_observables(Arm& a) noexcept {
   Data& o = a.obs;
+  actuation(a, a.q, a.qd, false);  // the actuator torque at the current state
   a.tau_net = a.tau_act;
   if (a.has_friction) a.tau_net -= a.cfg.viscous_friction.cwiseProduct(a.qd);
   forward_kinematics(a.model, o, a.q);
@@ -469,10 +473,7 @@ Status CellSimulator::step(double period_s) noexcept {
     bool ok = true;
     // Arms are dynamically independent (no contacts), so each is integrated over the whole period
     // in turn; the order does not change the result.
-    for (std::uint64_t k = 0; k < n && ok; ++k) {
-      actuation(a);
-      ok = substep(a, h);
-    }
+    for (std::uint64_t k = 0; k < n && ok; ++k) ok = substep(a, h);
     if (!ok) {
       a.q = a.q0;
       a.qd = a.qd0;
