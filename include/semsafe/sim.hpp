@@ -196,8 +196,8 @@ class CellSimulator {
   const Iso3& frame_pose(int arm, int frame_id) const noexcept {
     return arms_[static_cast<std::size_t>(arm)].obs.frame[static_cast<std::size_t>(frame_id)];
   }
-  // The frame "tcp" when the model has one, else "flange", else the last link's origin frame;
-  // tcp_frame is −1 only when the model has no named frame at all (then tcp_pose is the last link).
+  // The TCP frame id: "tcp" when the model has one (a mounted tool), else "flange", else the last
+  // named frame; −1 only when the model has no named frame at all (tcp_pose is then the last link).
   int tcp_frame(int arm) const noexcept { return arms_[static_cast<std::size_t>(arm)].tcp_frame; }
   Iso3 tcp_pose(int arm) const noexcept;
   // ½ q̇ᵀ M q̇ [J], −Σ m gᵀ c [J] (zero at the world origin height), and their sum over all arms.

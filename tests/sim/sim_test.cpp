@@ -403,7 +403,7 @@ TEST(CellSimulator, VelocityLoopReachesTheCommandWithItsTimeConstant) {
   }
   std::printf("[ sim ] velocity loop (ω_v = 50 rad/s): at t = τ relative error vs 1 - e^-1: %.2e; max |q̈| %.2f rad/s²\n",
               err_at_tc, max_acc);
-  EXPECT_LT(err_at_tc, 5e-3);
+  EXPECT_LT(err_at_tc, 1e-6);  // the inner loop is continuous-time: exact up to RK4's error
   EXPECT_LT(((sim.qd(0) - cmd).cwiseAbs().array() / cmd.cwiseAbs().array()).maxCoeff(), 1e-3);  // 10 τ
   EXPECT_LE(max_acc, 5.0 + 1e-6);
   EXPECT_EQ(sim.events(0).accumulated & semsafe::sim::kAccelerationLimited, 0u);
@@ -454,6 +454,28 @@ TEST(CellSimulator, PositionStreamingTracksWithoutOvershoot) {
   ASSERT_EQ(sim.set_position_command(0, far), Status::kOk);
   EXPECT_EQ(sim.position_command(0), sim.model(0).position_max());
   EXPECT_TRUE(sim.events(0).accumulated & semsafe::sim::kPositionCommandClamped);
+}
+
+TEST(CellSimulator, PositionStreamingFollowsAMovingTargetWithFeedForward) {
+  ArmSettings pos;
+  pos.mode = ActuationMode::kPosition;
+  CellSimulator sim(cell(), SimSettings{}, {pos});
+  const VectorXd q0 = posture(0);
+  ASSERT_EQ(sim.set_state(0, q0, VectorXd::Constant(6, 0.2)), Status::kOk);  // q̇(0) = q̇_ff(0)
+  VectorXd q_cmd(6), qd_ff(6);
+  double worst = 0.0;
+  for (int k = 0; k < 1000; ++k) {  // 500 Hz streaming, 2 s
+    const double t = sim.time() + 0.002;  // the target at the end of the coming period
+    q_cmd = q0.array() + 0.2 * std::sin(t);
+    qd_ff = VectorXd::Constant(6, 0.2 * std::cos(t));
+    ASSERT_EQ(sim.set_position_command(0, q_cmd, qd_ff), Status::kOk);
+    ASSERT_EQ(sim.step(), Status::kOk);
+    if (sim.time() > 0.2) worst = std::max(worst, (sim.q(0) - q_cmd).cwiseAbs().maxCoeff());
+  }
+  // Without acceleration feed-forward the lag is about |q̈_ref| / ω_p² = 0.2 / 1600 rad, plus the
+  // 2 ms sample-and-hold of the target.
+  std::printf("[ sim ] position streaming of a 0.2 rad sinusoid: max tracking error %.2e rad\n", worst);
+  EXPECT_LT(worst, 1e-3);
 }
 
 TEST(CellSimulator, WrongModeCommandsAreRejected) {
