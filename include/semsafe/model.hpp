@@ -78,6 +78,9 @@ struct LinkSpec {
   Iso3 joint_placement = Iso3::Identity();  // X_j: parent link frame → joint frame at q = 0
   Vec3 axis = Vec3::UnitZ();                // unit rotation axis in the joint frame
   bool continuous = false;                  // no position limits (URDF "continuous")
+  // Reflected rotor inertia of the drive [kg·m²], added to M's diagonal and to τ as armature·q̈
+  // (as MuJoCo's joint armature). The paper gives none; see the robot files for the values used.
+  double armature = 0.0;
   JointLimits limits;
   Inertia inertia;
   std::vector<CollisionShape> collision;
@@ -101,6 +104,7 @@ struct DhJoint {
   std::string link_name;
   double d = 0.0, a = 0.0, alpha = 0.0, theta_offset = 0.0;
   JointLimits limits;
+  double armature = 0.0;                       // [kg·m²], see LinkSpec::armature
   Inertia inertia_dh;                          // in DH frame i
   std::vector<CollisionShape> collision_dh;    // in DH frame i
 };
@@ -108,6 +112,8 @@ struct DhJoint {
 struct UrdfOptions {
   // URDF has no acceleration limit; this value [rad/s²] is used for every joint.
   double acceleration_limit = 10.0;
+  // URDF has no armature (reflected rotor inertia); this value [kg·m²] is used for every joint.
+  double armature = 0.0;
   // A <link> whose name matches is taken as the robot base; empty = the URDF root.
   std::string base_link;
 };
@@ -132,6 +138,7 @@ struct CompiledLink {
   double mass;         // [kg]
   Vec3 com;            // link frame [m]
   Mat3 I_com;          // link frame [kg·m²]
+  double armature;     // [kg·m²]
 };
 
 class Model {

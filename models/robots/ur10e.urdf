@@ -24,7 +24,7 @@
       <origin xyz="-0.23270000000000002 0.0 0.158" rpy="0.0 -0.0 0.0"/><mass value="13.051"/>
       <inertia ixx="0.03197495000000001" ixy="0.0" ixz="0.0" iyy="0.4242676613158334" iyz="0.0" izz="0.4242676613158334"/>
     </inertial>
-    <collision name="upper_arm"><origin xyz="-0.30635 0.0 0.17" rpy="0.0 -1.5707963267948966 -0.0"/><geometry><cylinder radius="0.075" length="0.6127"/></geometry></collision>
+    <collision name="upper_arm"><origin xyz="-0.3477 0.0 0.17" rpy="0.0 -1.5707963267948966 -0.0"/><geometry><cylinder radius="0.075" length="0.53"/></geometry></collision>
   </link>
   <joint name="elbow_joint" type="revolute">
     <parent link="upper_arm_link"/><child link="forearm_link"/>
@@ -36,7 +36,7 @@
       <origin xyz="-0.33155 0.0 0.068" rpy="0.0 -0.0 0.0"/><mass value="3.989"/>
       <inertia ixx="0.004986250000000001" ixy="0.0" ixz="0.0" iyy="0.11108347888104166" iyz="0.0" izz="0.11108347888104166"/>
     </inertial>
-    <collision name="forearm"><origin xyz="-0.285775 0.0 0.05" rpy="0.0 -1.5707963267948966 -0.0"/><geometry><cylinder radius="0.06" length="0.57155"/></geometry></collision>
+    <collision name="forearm"><origin xyz="-0.245775 0.0 0.05" rpy="0.0 -1.5707963267948966 -0.0"/><geometry><cylinder radius="0.06" length="0.49155"/></geometry></collision>
   </link>
   <joint name="wrist_1_joint" type="revolute">
     <parent link="forearm_link"/><child link="wrist_1_link"/>

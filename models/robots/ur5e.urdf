@@ -24,7 +24,7 @@
       <origin xyz="-0.2125 0.0 0.11336" rpy="0.0 -0.0 0.0"/><mass value="8.393"/>
       <inertia ixx="0.012236994000000001" ixy="0.0" ixz="0.0" iyy="0.13245063241666669" iyz="0.0" izz="0.13245063241666669"/>
     </inertial>
-    <collision name="upper_arm"><origin xyz="-0.2125 0.0 0.125" rpy="0.0 -1.5707963267948966 -0.0"/><geometry><cylinder radius="0.06" length="0.425"/></geometry></collision>
+    <collision name="upper_arm"><origin xyz="-0.245 0.0 0.125" rpy="0.0 -1.5707963267948966 -0.0"/><geometry><cylinder radius="0.06" length="0.36"/></geometry></collision>
   </link>
   <joint name="elbow_joint" type="revolute">
     <parent link="upper_arm_link"/><child link="forearm_link"/>
@@ -36,7 +36,7 @@
       <origin xyz="-0.27232 0.0 0.0265" rpy="0.0 -0.0 0.0"/><mass value="2.33"/>
       <inertia ixx="0.0018640000000000002" ixy="0.0" ixz="0.0" iyy="0.030806495468749997" iyz="0.0" izz="0.030806495468749997"/>
     </inertial>
-    <collision name="forearm"><origin xyz="-0.196125 0.0 0.02" rpy="0.0 -1.5707963267948966 -0.0"/><geometry><cylinder radius="0.05" length="0.39225"/></geometry></collision>
+    <collision name="forearm"><origin xyz="-0.166125 0.0 0.02" rpy="0.0 -1.5707963267948966 -0.0"/><geometry><cylinder radius="0.05" length="0.33225"/></geometry></collision>
   </link>
   <joint name="wrist_1_joint" type="revolute">
     <parent link="forearm_link"/><child link="wrist_1_link"/>

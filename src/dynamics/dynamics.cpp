@@ -198,7 +198,7 @@ void rnea_pass(const Model& model, Data& d, const double* qd, const double* qdd,
   }
   for (int j = d.dof - 1; j >= 0; --j) {
     const auto J = static_cast<std::size_t>(j);
-    out[j] = d.axis[J].dot(d.n[J]);
+    out[j] = d.axis[J].dot(d.n[J]) + (qdd ? model.compiled(j).armature * qdd[j] : 0.0);
     const int par = model.compiled(j).parent;
     if (par >= 0) {
       const auto P = static_cast<std::size_t>(par);
@@ -268,6 +268,7 @@ const Eigen::MatrixXd& crba_from_kinematics(const Model& model, Data& d) noexcep
       d.M(i, j) = mji;
     }
   }
+  for (int i = 0; i < n; ++i) d.M(i, i) += model.compiled(i).armature;
   return d.M;
 }
 

@@ -160,7 +160,7 @@ Model robot_from_json(const json& j, const Ctx& c) {
   for (std::size_t i = 0; i < joints.size(); ++i) {
     const std::string p = "$.joints[" + std::to_string(i) + "]";
     const json& jj = joints[i];
-    c.only(jj, p, {"joint", "link", "d", "a", "alpha", "theta_offset", "limits", "mass", "com", "inertia", "collision"});
+    c.only(jj, p, {"joint", "link", "d", "a", "alpha", "theta_offset", "limits", "armature", "mass", "com", "inertia", "collision"});
     DhJoint row;
     row.joint_name = c.str(c.req(jj, p, "joint"), p + ".joint");
     row.link_name = c.str(c.req(jj, p, "link"), p + ".link");
@@ -178,6 +178,7 @@ Model robot_from_json(const json& j, const Ctx& c) {
     row.limits.velocity_max = c.num(c.req(lim, lp, "velocity"), lp + ".velocity");
     row.limits.acceleration_max = c.num(c.req(lim, lp, "acceleration"), lp + ".acceleration");
     row.limits.torque_max = c.num(c.req(lim, lp, "torque"), lp + ".torque");
+    row.armature = jj.contains("armature") ? c.num(jj["armature"], p + ".armature") : 0.0;
     row.inertia_dh = c.inertia(jj, p);
     row.collision_dh = c.shapes(jj, p);
     dh.push_back(row);

@@ -153,6 +153,8 @@ void Model::validate() {
       if (!(v > 0.0)) fail(ErrorCode::kInvalidArgument, where + ".limits." + label, "must be > 0 (got " + fmt(v) + ")");
     }
     check_inertia(where, l.inertia);
+    check_finite(where + ".armature", l.armature);
+    if (l.armature < 0.0) fail(ErrorCode::kInvalidArgument, where + ".armature", "must be >= 0 kg·m²");
     for (std::size_t k = 0; k < l.collision.size(); ++k) check_shape(where + ".collision[" + std::to_string(k) + "]", l.collision[k]);
   }
   for (std::size_t k = 0; k < desc_.base_collision.size(); ++k)
@@ -176,6 +178,7 @@ void Model::validate() {
     c.mass = l.inertia.mass;
     c.com = l.inertia.com;
     c.I_com = l.inertia.rotational;
+    c.armature = l.armature;
     compiled_.push_back(c);
   }
   ancestor_.assign(static_cast<std::size_t>(n * n), 0);
@@ -283,6 +286,7 @@ Model Model::from_dh(const std::string& name, const std::vector<DhJoint>& joints
     l.joint_placement = prev_D * Eigen::AngleAxisd(dh.theta_offset, Vec3::UnitZ());
     l.axis = Vec3::UnitZ();
     l.limits = dh.limits;
+    l.armature = dh.armature;
     l.inertia = dh.inertia_dh.transformed(D);
     for (CollisionShape s : dh.collision_dh) {
       s.a = D * s.a;

@@ -122,6 +122,7 @@ struct Builder {
           L.limits.velocity_max = joint->limits->velocity;
           L.limits.torque_max = joint->limits->effort;
           L.limits.acceleration_max = options.acceleration_limit;
+          L.armature = options.armature;
           desc.links.push_back(L);
           const int id = static_cast<int>(desc.links.size()) - 1;
           visit(*child, id, Iso3::Identity());

@@ -102,6 +102,10 @@ TEST_P(DynamicsVsKdl, MatchesKdlAtRandomStates) {
     fext.back() = T.M.Inverse() * w_world;
     KDL::JntArray tau_k(static_cast<unsigned>(n));
     ASSERT_GE(id.CartToJnt(to_kdl(q), to_kdl(qd), to_kdl(qdd), fext, tau_k), 0);
+    // KDL has no joint armature: add its closed-form contribution (τ += armature·q̈, M += diag).
+    Eigen::VectorXd armature(n);
+    for (int j = 0; j < n; ++j) armature[j] = model.link(j).armature;
+    tau_k.data += armature.cwiseProduct(qdd);
     const Eigen::VectorXd& tau = semsafe::rnea(model, data, q, qd, qdd, tip, wrench);
     err_tau = std::max(err_tau, (tau - tau_k.data).cwiseAbs().maxCoeff() / std::max(1.0, tau_k.data.cwiseAbs().maxCoeff()));
 
@@ -115,7 +119,7 @@ TEST_P(DynamicsVsKdl, MatchesKdlAtRandomStates) {
     err_g = std::max(err_g, (g - g_k.data).cwiseAbs().maxCoeff());
     err_c = std::max(err_c, (nle - g - c_k.data).cwiseAbs().maxCoeff());
     const Eigen::MatrixXd& M = semsafe::crba(model, data, q);
-    err_M = std::max(err_M, (M - M_k.data).cwiseAbs().maxCoeff());
+    err_M = std::max(err_M, (M - M_k.data - Eigen::MatrixXd(armature.asDiagonal())).cwiseAbs().maxCoeff());
   }
   RecordProperty("max_err_fk", std::to_string(err_fk));
   std::printf("[%s] max |Δ| vs KDL over %d states: FK %.2e, J %.2e, RNEA(rel) %.2e, g %.2e, C·q̇ %.2e, M %.2e\n",

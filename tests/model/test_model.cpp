@@ -105,7 +105,10 @@ TEST_P(DhVsUrdf, IdenticalKinematicsAndDynamics) {
         EXPECT_NEAR(ca.radius, cb.radius, 1e-15);
       }
     }
-    err_M = std::max(err_M, (semsafe::crba(dh, a, q) - semsafe::crba(urdf, b, q)).cwiseAbs().maxCoeff());
+    // URDF carries no armature: compare the rigid-body part
+    Eigen::MatrixXd arm = Eigen::MatrixXd::Zero(dh.dof(), dh.dof());
+    for (int j = 0; j < dh.dof(); ++j) arm(j, j) = dh.link(j).armature;
+    err_M = std::max(err_M, (semsafe::crba(dh, a, q) - arm - semsafe::crba(urdf, b, q)).cwiseAbs().maxCoeff());
     err_g = std::max(err_g, (semsafe::nonlinear_effects(dh, a, q, qd) - semsafe::nonlinear_effects(urdf, b, q, qd)).cwiseAbs().maxCoeff());
   }
   std::printf("[%s] DH vs URDF over 1000 states: flange pose %.2e, capsules %.2e m, M %.2e, c+g %.2e\n", GetParam().c_str(), err_T,
@@ -232,6 +235,12 @@ TEST(ModelValidation, RejectsNonFiniteNumbers) {
   d = one_link();
   d.base.translation().x() = NAN;
   expect_error([&] { Model m(d); }, "base: contains NaN or Inf");
+}
+
+TEST(ModelValidation, RejectsNegativeArmature) {
+  auto d = one_link();
+  d.links[0].armature = -0.1;
+  expect_error([&] { Model m(d); }, "armature: must be >= 0");
 }
 
 TEST(ModelValidation, RejectsBadStructure) {

@@ -1,0 +1,171 @@
+#pragma once
+// Operational Space Control Barrier Function filters for a cell of N arms, solved as one QP so
+// that cross-arm constraints couple the arms.
+//
+//   VelocityFilter (eqs 20–29): u = q̇ ∈ R^n (n = Σ dof), objective eq 26–27 per arm,
+//                               joint-velocity bounds (eq 29) and position limits as bounds.
+//   TorqueFilter (eqs 30–33, Algorithm 2 with the SPEC §3 errata): u = Γ ∈ R^n, HOCBF rows,
+//                               torque bounds, objective in the acceleration metric.
+//
+// Both solve for the correction δ = u − u_nom (so that with no active row the output equals the
+// nominal command exactly), first with every barrier row hard; when that QP is infeasible, again
+// with the barrier rows soft (eq 19, linear penalty ρ); when that fails too, a defined fallback:
+// braking (torque: maximal deceleration within the torque limits; velocity: decelerate to zero
+// within the acceleration limits). The outcome is always reported in Diagnostics.
+//
+// Set-up (constructors, set_environment) allocates and may throw semsafe::Error. step() is
+// noexcept, allocates nothing, takes no lock and performs no I/O. A filter object is not
+// thread-safe; use one per control thread.
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <array>
+#include <memory>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "semsafe/barrier.hpp"
+#include "semsafe/geometry.hpp"
+#include "semsafe/model.hpp"
+
+namespace semsafe {
+
+enum class FilterLevel { kVelocity, kTorque };
+
+// A moving obstacle: a sphere with a known constant linear velocity (world frame).
+struct MovingObstacle {
+  geometry::Sphere sphere;
+  Vec3 velocity = Vec3::Zero();  // [m/s]
+  std::string name;
+};
+
+// Static environment of the cell (C_env).
+struct Environment {
+  bool table = true;                 // plane z = cell.table_height; every link but the first keeps above it
+  bool workspace_enabled = false;    // keep every TCP inside the axis-aligned box
+  Vec3 workspace_min = Vec3(-2, -2, -1), workspace_max = Vec3(2, 2, 2);  // [m]
+  std::vector<geometry::ConvexPolytope> obstacles;  // static convex obstacles
+  std::vector<std::string> obstacle_names;
+  std::vector<MovingObstacle> moving;
+};
+
+struct FilterSettings {
+  double period_s = 0.002;              // control period (500 Hz)
+  double margin_self_m = 0.02;          // extra clearance for C_self
+  double margin_env_m = 0.02;           // extra clearance for C_env
+  int within_arm_min_separation = 3;    // self pairs within an arm: links at least this far apart
+  std::array<ClassK, kNumBarrierCategories> class_k{};
+  double soft_rho = 1e6;                // eq 19 penalty for the soft retry
+  double soft_activation = 0.1;         // rows with h below this (or violated by the nominal) are soft in the retry
+  // Objective weights (eqs 25–27): task (translation, rotation) and null-space joint weights.
+  double w_translation = 1.0, w_rotation = 0.3, w_joint = 0.05;
+  double regularization = 1e-6;         // relative Tikhonov term added to P (strict convexity)
+  // Built-in operational-space nominal controller (eqs 20–23, 30–31).
+  double kp_task = 40.0, kd_task = 12.0;   // [1/s²], [1/s] (torque); velocity uses kp_vel_task
+  double kp_vel_task = 4.0;                // [1/s] (eq 20)
+  double kp_joint = 10.0, kd_joint = 5.0;  // null-space posture (eq 21 / 31)
+  double max_task_speed = 0.5;             // clamp of the nominal task twist's linear part [m/s]
+  int max_rows = 512;                      // row capacity
+  int qp_max_iterations = 500;
+  // Torque level: use the period's mean acceleration under the held command (predicted one
+  // period ahead with the previous command) instead of the instantaneous one in every row.
+  bool sampled_data_correction = true;
+  double stale_input_s = 0.0;              // unused here; semantic staleness lives in the scene layer
+};
+
+// Nominal input for one step.
+struct TaskTarget {
+  bool active = false;              // false: this arm holds its null-space posture only
+  Vec3 position = Vec3::Zero();     // desired TCP position, world [m]
+  Mat3 rotation = Mat3::Identity(); // desired TCP orientation, world
+  Vec3 linear_velocity = Vec3::Zero(), angular_velocity = Vec3::Zero();  // feed-forward
+};
+
+struct Nominal {
+  enum class Source { kTaskTargets, kJointCommand };
+  Source source = Source::kTaskTargets;
+  std::vector<TaskTarget> targets;          // one per arm (kTaskTargets)
+  Eigen::VectorXd posture;                  // null-space posture q_des (n); empty = the initial q
+  Eigen::VectorXd joint_command;            // n: q̇ or Γ supplied by the caller (kJointCommand)
+};
+
+enum class StepStatus { kOk = 0, kInvalidInput = 1, kNotReady = 2 };
+
+enum class FilterOutcome {
+  kNominal = 0,    // no row active: command == nominal
+  kModified = 1,   // QP with hard rows modified the command
+  kSlack = 2,      // hard QP infeasible; soft rows (eq 19) used
+  kFallback = 3,   // QP failed; braking fallback applied
+};
+
+struct Diagnostics {
+  StepStatus status = StepStatus::kNotReady;
+  FilterOutcome outcome = FilterOutcome::kNominal;
+  std::array<double, kNumBarrierCategories> h_min{};  // min h per category (∞ when no row)
+  int rows = 0;
+  int active_rows = 0;
+  std::vector<int> active;          // indices of active rows (capacity max_rows; size = active_rows)
+  double slack_max = 0.0, slack_sum = 0.0;
+  int qp_status = 0;                // semsafe::qp::Status of the last solve
+  int qp_iterations = 0;
+  double compute_time_s = 0.0;
+  double correction_norm = 0.0;     // ‖u − u_nom‖
+};
+
+// One collision body of the cell: a capsule (or sphere) fixed to an arm's link.
+struct CollisionBody {
+  int arm = -1, link = -1;
+  CollisionShape shape;  // in link coordinates
+  std::string name;      // "<robot>/<shape>"
+};
+
+class CellFilter {
+ public:
+  CellFilter(const Cell& cell, FilterLevel level, FilterSettings settings = {}, Environment env = {});
+  ~CellFilter();
+  CellFilter(CellFilter&&) noexcept;
+  CellFilter& operator=(CellFilter&&) noexcept;
+
+  // Replaces the environment (set-up time: allocates; pair lists rebuilt). Throws on bad input.
+  void set_environment(Environment env);
+
+  // One control step. q, qd: stacked joint positions [rad] and velocities [rad/s] (n each);
+  // command: n, receives q̇* [rad/s] or Γ* [N·m]. On kInvalidInput (wrong sizes, NaN/Inf, joint
+  // values out of their range by more than 1e-6) the command is the last safe one (or the
+  // fallback), never NaN. noexcept, allocation-free.
+  StepStatus step(const Eigen::Ref<const Eigen::VectorXd>& q, const Eigen::Ref<const Eigen::VectorXd>& qd,
+                  const Nominal& nominal, Eigen::Ref<Eigen::VectorXd> command) noexcept;
+
+  const Diagnostics& diagnostics() const noexcept;
+  const RowSet& rows() const noexcept;
+  const std::string& row_name(int row) const noexcept;  // valid after a step for 0 ≤ row < rows
+  const Eigen::VectorXd& nominal_command() const noexcept;  // u_nom of the last step
+  FilterLevel level() const noexcept;
+  int dof() const noexcept;
+  int arms() const noexcept;
+  int arm_offset(int arm) const noexcept;
+  const Cell& cell() const noexcept;
+  const std::vector<CollisionBody>& bodies() const noexcept;
+  // Self-collision pairs (indices into bodies()) kept after the set-up cull.
+  const std::vector<std::pair<int, int>>& self_pairs() const noexcept;
+  FilterSettings& settings() noexcept;  // gains may be changed between steps
+
+  struct Impl;
+
+ private:
+  std::unique_ptr<Impl> impl_;
+};
+
+// The two formulations by name.
+class VelocityFilter : public CellFilter {
+ public:
+  explicit VelocityFilter(const Cell& cell, FilterSettings s = {}, Environment env = {})
+      : CellFilter(cell, FilterLevel::kVelocity, s, std::move(env)) {}
+};
+class TorqueFilter : public CellFilter {
+ public:
+  explicit TorqueFilter(const Cell& cell, FilterSettings s = {}, Environment env = {})
+      : CellFilter(cell, FilterLevel::kTorque, s, std::move(env)) {}
+};
+
+}  // namespace semsafe

@@ -1,0 +1,755 @@
+// CellFilter: velocity- and torque-level OSCBF safety filter for N arms in one QP.
+//
+// Per step: dynamics of every arm → nominal command (built-in OSC or the caller's) → barrier rows
+// in a fixed order (so that row indices, and with them the QP warm start, are stable) → QP for the
+// correction δ = u − u_nom → command + diagnostics. See include/semsafe/filter.hpp.
+#include "semsafe/filter.hpp"
+
+#include <Eigen/Cholesky>
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <limits>
+
+#include "semsafe/dynamics.hpp"
+#include "semsafe/qp.hpp"
+
+namespace semsafe {
+
+namespace {
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+struct ArmWork {
+  const Model* model = nullptr;
+  int offset = 0, dof = 0, tcp = -1;
+  std::unique_ptr<Data> data;
+  Matrix6Xd J;                 // TCP Jacobian
+  Eigen::MatrixXd Minv;        // torque level: M⁻¹
+  Eigen::MatrixXd Pblock;      // objective block
+  Eigen::MatrixXd Nv;          // velocity-level null-space projector I − J⁺J
+  Eigen::MatrixXd Jpinv;       // n×6 damped pseudo-inverse
+  Eigen::VectorXd qdes;        // posture
+  Eigen::VectorXd tmp, tmp2;
+  std::unique_ptr<Data> ahead;  // torque level: dynamics one period ahead (sampled-data correction)
+  Eigen::VectorXd qdd_corr;    // ½(q̈(t+T) − q̈(t)) under the previous command
+  Eigen::VectorXd q1, qd1, uprev;
+  Matrix6Xd WJ;                // W_o J scratch
+  Eigen::MatrixXd S;           // n×n scratch
+  bool posture_set = false;
+};
+
+enum class RowKind : std::uint8_t { kJointPosMin, kJointPosMax, kJointVelMin, kJointVelMax, kPair, kTable, kWorkspace, kObstacle, kMoving };
+
+// One row generator, fixed at set-up.
+struct RowSpec {
+  RowKind kind;
+  BarrierCategory category;
+  int arm = -1, joint = -1;   // joint rows; workspace: arm + face in `joint`
+  int body_a = -1, body_b = -1;  // pair rows; env rows use body_b and the obstacle index in body_a
+  std::uint32_t name = 0;
+};
+
+Vec3 to_world(const Data& d, int link, const Vec3& x) {
+  const auto l = static_cast<std::size_t>(link);
+  return d.p[l] + d.R[l] * x;
+}
+
+}  // namespace
+
+struct CellFilter::Impl {
+  Cell cell;
+  FilterLevel level;
+  FilterSettings s;
+  Environment env;
+  int n = 0;
+  std::vector<ArmWork> arms;
+  std::vector<CollisionBody> bodies;
+  std::vector<geometry::Capsule> world;  // bodies in world coordinates, updated per step
+  std::vector<geometry::Capsule> world_eps;  // the same at q + ε q̇ (torque level)
+  static constexpr double kDriftEps = 1e-5;  // [s]
+  std::vector<std::pair<int, int>> self_pairs;
+  std::vector<RowSpec> specs;
+  std::vector<std::string> names;
+  RowSet rows;
+  Eigen::VectorXd grad;      // n, scratch row ∂h/∂q
+  Eigen::MatrixXd P;         // n×n
+  Eigen::VectorXd qvec, lb, ub, l, u, u_nom, last_safe, dq_bias;
+  qp::DenseQpSolver hard, soft;
+  qp::Result result;
+  Eigen::VectorXd soft_rho;
+  std::vector<qp::ActiveSide> warm_rows, warm_bounds;
+  bool have_warm = false;
+  bool have_command = false;  // last_safe holds a command computed by a step
+  Diagnostics diag;
+  std::string empty_name;
+
+  Impl(const Cell& c, FilterLevel lv, FilterSettings st, Environment e)
+      : cell(c), level(lv), s(st), hard(1, 0), soft(1, 0) {
+    if (cell.robots.empty()) throw Error(ErrorCode::kInvalidArgument, "filter: the cell has no robots");
+    if (!(s.period_s > 0.0) || !std::isfinite(s.period_s)) throw Error(ErrorCode::kInvalidArgument, "filter: period_s must be > 0");
+    if (s.max_rows < 1) throw Error(ErrorCode::kInvalidArgument, "filter: max_rows must be >= 1");
+    for (std::size_t i = 0; i < cell.robots.size(); ++i) {
+      ArmWork a;
+      a.model = &cell.robots[i].model;
+      a.offset = n;
+      a.dof = a.model->dof();
+      a.tcp = a.model->frame_id("tcp") >= 0 ? a.model->frame_id("tcp") : a.model->require_frame("flange");
+      a.data = std::make_unique<Data>(*a.model);
+      a.J = Matrix6Xd::Zero(6, a.dof);
+      a.Minv = Eigen::MatrixXd::Zero(a.dof, a.dof);
+      a.Pblock = Eigen::MatrixXd::Zero(a.dof, a.dof);
+      a.Nv = Eigen::MatrixXd::Zero(a.dof, a.dof);
+      a.Jpinv = Eigen::MatrixXd::Zero(a.dof, 6);
+      a.qdes = Eigen::VectorXd::Zero(a.dof);
+      a.tmp = Eigen::VectorXd::Zero(a.dof);
+      a.tmp2 = Eigen::VectorXd::Zero(a.dof);
+      a.WJ = Matrix6Xd::Zero(6, a.dof);
+      a.ahead = std::make_unique<Data>(*a.model);
+      a.qdd_corr = a.q1 = a.qd1 = a.uprev = Eigen::VectorXd::Zero(a.dof);
+      a.S = Eigen::MatrixXd::Zero(a.dof, a.dof);
+      n += a.dof;
+      arms.push_back(std::move(a));
+    }
+    for (std::size_t i = 0; i < cell.robots.size(); ++i) {
+      const Model& m = cell.robots[i].model;
+      for (int j = 0; j < m.dof(); ++j)
+        for (const CollisionShape& cs : m.link(j).collision)
+          bodies.push_back(CollisionBody{static_cast<int>(i), j, cs, cell.robots[i].name + "/" + (cs.name.empty() ? m.link(j).name : cs.name)});
+    }
+    world.resize(bodies.size());
+    world_eps.resize(bodies.size());
+    grad = Eigen::VectorXd::Zero(n);
+    P = Eigen::MatrixXd::Zero(n, n);
+    qvec = Eigen::VectorXd::Zero(n);
+    lb = ub = u_nom = last_safe = Eigen::VectorXd::Zero(n);
+    dq_bias = Eigen::VectorXd::Zero(n);
+    qbuf = qdbuf = Eigen::VectorXd::Zero(n);
+    build_self_pairs();
+    set_environment(std::move(e));
+  }
+
+  void build_self_pairs() {
+    self_pairs.clear();
+    for (std::size_t i = 0; i < bodies.size(); ++i)
+      for (std::size_t j = i + 1; j < bodies.size(); ++j) {
+        const CollisionBody &a = bodies[i], &b = bodies[j];
+        if (a.arm == b.arm) {
+          // Within an arm: only links far enough apart along the chain (adjacent links touch by
+          // design at their joints).
+          if (std::abs(a.link - b.link) < s.within_arm_min_separation) continue;
+        }
+        self_pairs.emplace_back(static_cast<int>(i), static_cast<int>(j));
+      }
+  }
+
+  void set_environment(Environment e) {
+    if (e.obstacle_names.size() < e.obstacles.size()) e.obstacle_names.resize(e.obstacles.size());
+    for (std::size_t k = 0; k < e.obstacles.size(); ++k) {
+      if (e.obstacles[k].num_vertices() == 0) throw Error(ErrorCode::kInvalidArgument, "filter: obstacle " + std::to_string(k) + " is empty");
+      if (e.obstacle_names[k].empty()) e.obstacle_names[k] = "obstacle" + std::to_string(k);
+    }
+    for (std::size_t k = 0; k < e.moving.size(); ++k) {
+      if (!e.moving[k].sphere.center.allFinite() || !e.moving[k].velocity.allFinite() || !(e.moving[k].sphere.radius >= 0.0))
+        throw Error(ErrorCode::kNotFinite, "filter: moving obstacle " + std::to_string(k) + " has non-finite or negative data");
+      if (e.moving[k].name.empty()) e.moving[k].name = "moving" + std::to_string(k);
+    }
+    if (e.workspace_enabled && !(e.workspace_min.array() < e.workspace_max.array()).all())
+      throw Error(ErrorCode::kInvalidArgument, "filter: workspace_min must be < workspace_max");
+    env = std::move(e);
+    build_specs();
+  }
+
+  std::uint32_t name(const std::string& text) {
+    names.push_back(text);
+    return static_cast<std::uint32_t>(names.size() - 1);
+  }
+
+  void build_specs() {
+    specs.clear();
+    names.clear();
+    for (std::size_t ai = 0; ai < arms.size(); ++ai) {
+      const Model& m = *arms[ai].model;
+      const std::string& robot = cell.robots[ai].name;
+      for (int j = 0; j < m.dof(); ++j) {
+        const LinkSpec& l = m.link(j);
+        if (level == FilterLevel::kTorque) {
+          if (!l.continuous) {
+            specs.push_back({RowKind::kJointPosMin, BarrierCategory::kLimit, int(ai), j, -1, -1, name("C_lim " + robot + "/" + l.joint_name + " q_min")});
+            specs.push_back({RowKind::kJointPosMax, BarrierCategory::kLimit, int(ai), j, -1, -1, name("C_lim " + robot + "/" + l.joint_name + " q_max")});
+          }
+          specs.push_back({RowKind::kJointVelMin, BarrierCategory::kLimit, int(ai), j, -1, -1, name("C_lim " + robot + "/" + l.joint_name + " -qd_max")});
+          specs.push_back({RowKind::kJointVelMax, BarrierCategory::kLimit, int(ai), j, -1, -1, name("C_lim " + robot + "/" + l.joint_name + " +qd_max")});
+        }
+      }
+    }
+    for (const auto& [i, j] : self_pairs)
+      specs.push_back({RowKind::kPair, BarrierCategory::kSelf, -1, -1, i, j, name("C_self " + bodies[static_cast<std::size_t>(i)].name + " ~ " + bodies[static_cast<std::size_t>(j)].name)});
+    for (std::size_t bi = 0; bi < bodies.size(); ++bi) {
+      const CollisionBody& b = bodies[bi];
+      // Table rows per capsule end point: min over the ends is not smooth when the capsule turns
+      // through parallel to the table (the deepest end switches), two smooth rows are equivalent.
+      if (env.table && b.link >= 1) {
+        const bool two = (b.shape.b - b.shape.a).norm() > 0.0;
+        specs.push_back({RowKind::kTable, BarrierCategory::kEnvironment, -1, 0, -1, int(bi), name("C_env table ~ " + b.name + (two ? " (end a)" : ""))});
+        if (two) specs.push_back({RowKind::kTable, BarrierCategory::kEnvironment, -1, 1, -1, int(bi), name("C_env table ~ " + b.name + " (end b)")});
+      }
+      if (b.link >= 2)
+        for (std::size_t k = 0; k < env.obstacles.size(); ++k)
+          specs.push_back({RowKind::kObstacle, BarrierCategory::kEnvironment, -1, -1, int(k), int(bi), name("C_env " + env.obstacle_names[k] + " ~ " + b.name)});
+      if (b.link >= 1)
+        for (std::size_t k = 0; k < env.moving.size(); ++k)
+          specs.push_back({RowKind::kMoving, BarrierCategory::kEnvironment, -1, -1, int(k), int(bi), name("C_env " + env.moving[k].name + " ~ " + b.name)});
+    }
+    if (env.workspace_enabled)
+      for (std::size_t ai = 0; ai < arms.size(); ++ai)
+        for (int f = 0; f < 6; ++f)
+          specs.push_back({RowKind::kWorkspace, BarrierCategory::kEnvironment, int(ai), f, -1, -1,
+                           name("C_env workspace " + std::string("xyz").substr(static_cast<std::size_t>(f % 3), 1) + (f < 3 ? "_min ~ " : "_max ~ ") + cell.robots[ai].name + " tcp")});
+    if (static_cast<int>(specs.size()) > s.max_rows)
+      throw Error(ErrorCode::kCapacity, "filter: " + std::to_string(specs.size()) + " barrier rows exceed max_rows = " + std::to_string(s.max_rows));
+    const int m = static_cast<int>(specs.size());
+    rows = RowSet(m, n);
+    l = Eigen::VectorXd::Zero(m);
+    u = Eigen::VectorXd::Constant(m, kInf);
+    soft_rho = Eigen::VectorXd::Constant(m, s.soft_rho);
+    qp::Settings qs;
+    qs.max_iterations = s.qp_max_iterations;
+    hard = qp::DenseQpSolver(n, m, 0, qs);
+    soft = qp::DenseQpSolver(n, m, m, qs);
+    result = qp::Result(n, m);
+    warm_rows.assign(static_cast<std::size_t>(m), qp::ActiveSide::kInactive);
+    warm_bounds.assign(static_cast<std::size_t>(n), qp::ActiveSide::kInactive);
+    have_warm = false;
+    diag.active.clear();
+    diag.active.reserve(static_cast<std::size_t>(m));
+  }
+
+  // --- per-step pieces ---------------------------------------------------------------------------
+
+  // row[off_arm + k] += sign · n · (z_k × (p − o_k)) over the joints moving `link`.
+  void add_point_gradient(const ArmWork& a, int link, const Vec3& p, const Vec3& nrm, double sign, Eigen::VectorXd& row) const noexcept {
+    const Data& d = *a.data;
+    for (int k = link; k >= 0; k = a.model->compiled(k).parent) {
+      const auto K = static_cast<std::size_t>(k);
+      row[a.offset + k] += sign * nrm.dot(d.axis[K].cross(p - d.p[K]));
+    }
+  }
+
+  double point_bias(const ArmWork& a, int link, const Vec3& p, const Vec3& nrm) const noexcept {
+    return nrm.dot(point_bias_acceleration(*a.model, *a.data, link, p).head<3>());
+  }
+
+  // Writes a row from ∂h/∂q (in grad), h, ḣ offset terms and the second-order bias.
+  //   velocity: grad·u ≥ −γ h − hdot_extra
+  //   torque:   grad M⁻¹ Γ ≥ −γ₂(ḣ + γ₁h) − γ₁ḣ − bias + grad M⁻¹ nle
+  void emit(int r, BarrierCategory c, double h, double hdot_extra, double bias, const Eigen::VectorXd& qd) noexcept {
+    const ClassK& k = s.class_k[static_cast<std::size_t>(c)];
+    if (level == FilterLevel::kVelocity) {
+      rows.A.row(r) = grad.transpose();
+      rows.b[r] = -k.gamma * h - hdot_extra;
+    } else {
+      const double hdot = grad.dot(qd) + hdot_extra;
+      double rhs = -k.gamma2 * (hdot + k.gamma1 * h) - k.gamma1 * hdot - bias;
+      for (const ArmWork& a : arms) {
+        const auto g = grad.segment(a.offset, a.dof);
+        if (g.cwiseAbs().maxCoeff() == 0.0) continue;
+        rhs -= g.dot(a.qdd_corr);
+        rows.A.row(r).segment(a.offset, a.dof).noalias() = g.transpose() * a.Minv;
+        rhs += rows.A.row(r).segment(a.offset, a.dof).dot(a.data->nle);
+      }
+      rows.b[r] = rhs;
+    }
+  }
+
+  double A_radius(int body) const noexcept { return bodies[static_cast<std::size_t>(body)].shape.radius; }
+
+  void update_bodies() noexcept {
+    for (std::size_t i = 0; i < bodies.size(); ++i) {
+      const CollisionBody& b = bodies[i];
+      const Data& d = *arms[static_cast<std::size_t>(b.arm)].data;
+      world[i].a = to_world(d, b.link, b.shape.a);
+      world[i].b = to_world(d, b.link, b.shape.b);
+      world[i].radius = b.shape.radius;
+    }
+  }
+
+  // Fills the rows; returns false if a geometry query failed (non-finite).
+  bool build_rows(const Eigen::VectorXd& q, const Eigen::VectorXd& qd) noexcept {
+    rows.clear();
+    bool ok = true;
+    for (const RowSpec& sp : specs) {
+      grad.setZero();
+      double h = 0.0, extra = 0.0, bias = 0.0;
+      switch (sp.kind) {
+        case RowKind::kJointPosMin:
+        case RowKind::kJointPosMax:
+        case RowKind::kJointVelMin:
+        case RowKind::kJointVelMax: {
+          const ArmWork& a = arms[static_cast<std::size_t>(sp.arm)];
+          const JointLimits& lim = a.model->link(sp.joint).limits;
+          const int col = a.offset + sp.joint;
+          if (sp.kind == RowKind::kJointPosMin) {
+            h = q[col] - lim.position_min;
+            grad[col] = 1.0;
+          } else if (sp.kind == RowKind::kJointPosMax) {
+            h = lim.position_max - q[col];
+            grad[col] = -1.0;
+          } else {
+            // First-order barrier on the velocity: h = q̇_max ∓ q̇, ḣ = ∓q̈ — written as a
+            // relative-degree-one row directly (not through the HOCBF helper).
+            const double sign = sp.kind == RowKind::kJointVelMin ? 1.0 : -1.0;
+            h = lim.velocity_max + sign * qd[col];
+            const ClassK& k = s.class_k[static_cast<std::size_t>(BarrierCategory::kLimit)];
+            const int r = rows.push(sp.category, sp.name, h);
+            // sign · (M⁻¹(Γ − nle))_j ≥ −γ h
+            rows.A.row(r).segment(a.offset, a.dof).noalias() = sign * a.Minv.row(sp.joint);
+            rows.b[r] = -k.gamma * h + sign * (a.Minv.row(sp.joint).dot(a.data->nle) - a.qdd_corr[sp.joint]);
+            continue;
+          }
+          break;
+        }
+        case RowKind::kPair: {
+          const CollisionBody &A = bodies[static_cast<std::size_t>(sp.body_a)], &B = bodies[static_cast<std::size_t>(sp.body_b)];
+          const geometry::DistanceResult r = geometry::distance(world[static_cast<std::size_t>(sp.body_a)], world[static_cast<std::size_t>(sp.body_b)]);
+          if (!r.ok()) {
+            ok = false;
+            break;
+          }
+          h = r.distance - s.margin_self_m;
+          const ArmWork &aa = arms[static_cast<std::size_t>(A.arm)], &ab = arms[static_cast<std::size_t>(B.arm)];
+          // Witnesses on the capsule axes (material points of the links): the same first-order
+          // rate as the surface witnesses, and an exact second-order term for spheres/planes.
+          const Vec3 pb = r.point_b + A_radius(sp.body_b) * r.normal, pa = r.point_a - A_radius(sp.body_a) * r.normal;
+          add_point_gradient(ab, B.link, pb, r.normal, 1.0, grad);
+          add_point_gradient(aa, A.link, pa, r.normal, -1.0, grad);
+          if (level == FilterLevel::kTorque) {
+            bias = point_bias(ab, B.link, pb, r.normal) - point_bias(aa, A.link, pa, r.normal);
+            // The full drift term q̇ᵀ∇²h q̇ includes the motion of the witness points along the
+            // capsules and the turning of the normal, which the point term above leaves out:
+            // take it as a directional difference of ḣ along the drift, q → q + ε q̇, unless a
+            // witness feature switches inside ε (then the point term stands).
+            const geometry::DistanceResult re = geometry::distance(world_eps[static_cast<std::size_t>(sp.body_a)], world_eps[static_cast<std::size_t>(sp.body_b)]);
+            if (re.ok() && (re.point_a - r.point_a).norm() < 1e-4 && (re.point_b - r.point_b).norm() < 1e-4) {
+              const Vec3 pbe = re.point_b + A_radius(sp.body_b) * re.normal, pae = re.point_a - A_radius(sp.body_a) * re.normal;
+              const double hdot_eps = re.normal.dot(point_velocity(*ab.model, *ab.ahead, B.link, pbe).head<3>() -
+                                                    point_velocity(*aa.model, *aa.ahead, A.link, pae).head<3>());
+              bias = (hdot_eps - grad.dot(qd)) / kDriftEps;
+            }
+          }
+          break;
+        }
+        case RowKind::kTable:
+        case RowKind::kObstacle:
+        case RowKind::kMoving: {
+          const CollisionBody& B = bodies[static_cast<std::size_t>(sp.body_b)];
+          const geometry::Capsule& cap = world[static_cast<std::size_t>(sp.body_b)];
+          geometry::DistanceResult r;
+          Vec3 v_obs = Vec3::Zero();
+          if (sp.kind == RowKind::kTable) {
+            const Vec3& end = sp.joint == 0 ? cap.a : cap.b;
+            r.distance = end.z() - cell.table_height - cap.radius;
+            r.normal = Vec3::UnitZ();
+            r.point_b = end - cap.radius * r.normal;
+            r.point_a = r.point_b - r.distance * r.normal;
+            r.status = geometry::QueryStatus::kOk;
+          } else if (sp.kind == RowKind::kObstacle) {
+            r = geometry::distance(env.obstacles[static_cast<std::size_t>(sp.body_a)], cap);
+          } else {
+            const MovingObstacle& mo = env.moving[static_cast<std::size_t>(sp.body_a)];
+            r = geometry::distance(mo.sphere, cap);
+            v_obs = mo.velocity;
+          }
+          if (!r.ok()) {
+            ok = false;
+            break;
+          }
+          h = r.distance - s.margin_env_m;
+          const ArmWork& ab = arms[static_cast<std::size_t>(B.arm)];
+          const Vec3 pb = r.point_b + A_radius(sp.body_b) * r.normal;
+          add_point_gradient(ab, B.link, pb, r.normal, 1.0, grad);
+          extra = -r.normal.dot(v_obs);  // the obstacle's own motion: ḣ gains −nᵀ v_obs
+          if (level == FilterLevel::kTorque) {
+            bias = point_bias(ab, B.link, pb, r.normal);
+            if (sp.kind != RowKind::kTable) {  // table rows are exact (constant normal, axis point)
+              // full drift term by a directional difference of ḣ, as for the pair rows
+              const geometry::Capsule& ce = world_eps[static_cast<std::size_t>(sp.body_b)];
+              geometry::DistanceResult re;
+              if (sp.kind == RowKind::kObstacle) {
+                re = geometry::distance(env.obstacles[static_cast<std::size_t>(sp.body_a)], ce);
+              } else {
+                geometry::Sphere moved = env.moving[static_cast<std::size_t>(sp.body_a)].sphere;
+                moved.center += kDriftEps * v_obs;
+                re = geometry::distance(moved, ce);
+              }
+              if (re.ok() && (re.point_a - r.point_a).norm() < 1e-4 && (re.point_b - r.point_b).norm() < 1e-4) {
+                const Vec3 pbe = re.point_b + A_radius(sp.body_b) * re.normal;
+                const double hdot_eps = re.normal.dot(point_velocity(*ab.model, *ab.ahead, B.link, pbe).head<3>() - v_obs);
+                bias = (hdot_eps - (grad.dot(qd) + extra)) / kDriftEps;
+              }
+            }
+          }
+          break;
+        }
+        case RowKind::kWorkspace: {
+          const ArmWork& a = arms[static_cast<std::size_t>(sp.arm)];
+          const Vec3 p = a.data->frame[static_cast<std::size_t>(a.tcp)].translation();
+          const int axis = sp.joint % 3;
+          const bool lower = sp.joint < 3;
+          Vec3 nrm = Vec3::Zero();
+          nrm[axis] = lower ? 1.0 : -1.0;
+          h = lower ? p[axis] - env.workspace_min[axis] : env.workspace_max[axis] - p[axis];
+          const int link = a.model->frames()[static_cast<std::size_t>(a.tcp)].link;
+          add_point_gradient(a, link, p, nrm, 1.0, grad);
+          if (level == FilterLevel::kTorque) bias = point_bias(a, link, p, nrm);
+          break;
+        }
+      }
+      if (!ok) return false;
+      const int r = rows.push(sp.category, sp.name, h);
+      emit(r, sp.category, h, extra, bias, qd);
+    }
+    return true;
+  }
+
+  // Nominal command per arm (eqs 20–23 velocity, 30–33 torque) into u_nom.
+  void nominal_from_targets(const Eigen::VectorXd& q, const Eigen::VectorXd& qd, const Nominal& nom) noexcept {
+    for (std::size_t ai = 0; ai < arms.size(); ++ai) {
+      ArmWork& a = arms[ai];
+      Data& d = *a.data;
+      const auto qa = q.segment(a.offset, a.dof);
+      const auto qda = qd.segment(a.offset, a.dof);
+      if (nom.posture.size() == n) a.qdes = nom.posture.segment(a.offset, a.dof);
+      const bool active = ai < nom.targets.size() && nom.targets[ai].active;
+      auto out = u_nom.segment(a.offset, a.dof);
+      Vector6d err = Vector6d::Zero();
+      Vector6d vdes = Vector6d::Zero();
+      if (active) {
+        const TaskTarget& t = nom.targets[ai];
+        const Iso3& T = d.frame[static_cast<std::size_t>(a.tcp)];
+        err.head<3>() = T.translation() - t.position;
+        Vec3 dphi = Vec3::Zero();  // eq 22
+        for (int c = 0; c < 3; ++c) dphi -= 0.5 * Vec3(T.linear().col(c)).cross(Vec3(t.rotation.col(c)));
+        err.tail<3>() = dphi;
+        vdes << t.linear_velocity, t.angular_velocity;
+      }
+      if (level == FilterLevel::kVelocity) {
+        if (!active) {
+          out = -s.kp_joint * (qa - a.qdes);
+          continue;
+        }
+        Vector6d v = vdes - s.kp_vel_task * err;  // eq 20
+        const double speed = v.head<3>().norm();
+        if (speed > s.max_task_speed) v.head<3>() *= s.max_task_speed / speed;
+        a.tmp = -s.kp_joint * (qa - a.qdes);      // eq 21 (q̇_des = 0)
+        out.noalias() = a.Jpinv * v;              // eq 23
+        out.noalias() += a.Nv * a.tmp;
+      } else {
+        // q̈ posture PD (eq 31), then Γ₀ = M q̈ (eq 30)
+        a.tmp = -s.kp_joint * (qa - a.qdes) - s.kd_joint * qda;
+        a.tmp2.noalias() = d.M * a.tmp;
+        if (!active) {
+          out = a.tmp2 + d.nle;
+          continue;
+        }
+        Vector6d vel = a.J * qda;
+        const Vector6d vdot = -s.kp_task * err - s.kd_task * (vel - vdes);  // eq 31 (v̇_des = 0)
+        // F = Λ(v̇ − J̇q̇): the J̇q̇ term makes the task acceleration exact (eq 30 omits it).
+        Vector6d jdqd = point_bias_acceleration(*a.model, d, a.model->frames()[static_cast<std::size_t>(a.tcp)].link,
+                                                d.frame[static_cast<std::size_t>(a.tcp)].translation());
+        const Vector6d F = d.Lambda * (vdot - jdqd);
+        out.noalias() = a.J.transpose() * F;        // eq 33
+        out.noalias() += d.N.transpose() * a.tmp2;  // eq 32, Γ_N = Nᵀ Γ₀ (errata)
+        out += d.nle;
+      }
+    }
+  }
+
+  void objective() noexcept {
+    P.setZero();
+    for (ArmWork& a : arms) {
+      Data& d = *a.data;
+      // eq 27: P = Jᵀ W_oᵀ W_o J + Nᵀ W_jᵀ W_j N (velocity: N = I − J⁺J; torque: dynamically
+      // consistent N, mapped to torques through the acceleration metric, P_Γ = M⁻¹ P M⁻¹).
+      a.WJ.topRows<3>() = s.w_translation * a.J.topRows<3>();
+      a.WJ.bottomRows<3>() = s.w_rotation * a.J.bottomRows<3>();
+      a.Pblock.noalias() = a.J.transpose() * a.WJ;
+      const Eigen::MatrixXd& Nproj = level == FilterLevel::kVelocity ? a.Nv : d.N;
+      a.Pblock.noalias() += s.w_joint * (Nproj.transpose() * Nproj);
+      if (level == FilterLevel::kTorque) {
+        a.S.noalias() = a.Pblock * a.Minv;
+        a.Pblock.noalias() = a.Minv * a.S;
+      }
+      const double scale = a.Pblock.diagonal().maxCoeff();
+      a.Pblock /= scale > 0.0 ? scale : 1.0;
+      a.Pblock.diagonal().array() += s.regularization;
+      P.block(a.offset, a.offset, a.dof, a.dof) = a.Pblock;
+    }
+  }
+
+  void fallback(const Eigen::VectorXd& qd, Eigen::Ref<Eigen::VectorXd> cmd) noexcept {
+    for (ArmWork& a : arms) {
+      const auto qda = qd.segment(a.offset, a.dof);
+      auto out = cmd.segment(a.offset, a.dof);
+      if (level == FilterLevel::kTorque) {
+        // Maximal braking within the torque limits: aim to stop in one period, then clamp.
+        a.tmp = -qda / s.period_s;
+        out.noalias() = a.data->M * a.tmp;
+        out += a.data->nle;
+        for (int j = 0; j < a.dof; ++j) {
+          const double t = a.model->link(j).limits.torque_max;
+          out[j] = std::clamp(out[j], -t, t);
+        }
+      } else {
+        for (int j = 0; j < a.dof; ++j) {
+          const double dv = a.model->link(j).limits.acceleration_max * s.period_s;
+          out[j] = qda[j] - std::clamp(qda[j], -dv, dv);
+        }
+      }
+    }
+  }
+
+  bool inputs_valid(const Eigen::Ref<const Eigen::VectorXd>& q, const Eigen::Ref<const Eigen::VectorXd>& qd,
+                    const Nominal& nom, const Eigen::Ref<Eigen::VectorXd>& cmd) const noexcept {
+    if (q.size() != n || qd.size() != n || cmd.size() != n) return false;
+    if (!q.allFinite() || !qd.allFinite()) return false;
+    for (const ArmWork& a : arms)
+      for (int j = 0; j < a.dof; ++j) {
+        const JointLimits& lim = a.model->link(j).limits;
+        const double v = q[a.offset + j];
+        if (v < lim.position_min - 1e-6 || v > lim.position_max + 1e-6) return false;
+      }
+    if (nom.posture.size() != 0 && (nom.posture.size() != n || !nom.posture.allFinite())) return false;
+    if (nom.source == Nominal::Source::kJointCommand)
+      return nom.joint_command.size() == n && nom.joint_command.allFinite();
+    if (nom.targets.size() > arms.size()) return false;
+    for (const TaskTarget& t : nom.targets)
+      if (t.active && (!t.position.allFinite() || !t.rotation.allFinite() || !t.linear_velocity.allFinite() ||
+                       !t.angular_velocity.allFinite()))
+        return false;
+    return true;
+  }
+
+  StepStatus step(const Eigen::Ref<const Eigen::VectorXd>& q_in, const Eigen::Ref<const Eigen::VectorXd>& qd_in,
+                  const Nominal& nom, Eigen::Ref<Eigen::VectorXd> cmd) noexcept {
+    const auto t0 = std::chrono::steady_clock::now();
+    diag.active.clear();
+    diag.slack_max = diag.slack_sum = 0.0;
+    if (!inputs_valid(q_in, qd_in, nom, cmd)) {
+      diag.status = StepStatus::kInvalidInput;
+      diag.outcome = FilterOutcome::kFallback;
+      if (cmd.size() == n) cmd = last_safe;
+      return diag.status;
+    }
+    // Bind to stored vectors without copying when they are plain vectors (Ref of VectorXd).
+    const Eigen::VectorXd& q = qbuf = q_in;
+    const Eigen::VectorXd& qd = qdbuf = qd_in;
+    for (ArmWork& a : arms) {
+      Data& d = *a.data;
+      const auto qa = q.segment(a.offset, a.dof);
+      const auto qda = qd.segment(a.offset, a.dof);
+      if (!a.posture_set) {
+        a.qdes = qa;
+        a.posture_set = true;
+      }
+      forward_kinematics(*a.model, d, qa);
+      forward_velocity(*a.model, d, qda);
+      a.J = frame_jacobian(*a.model, d, a.tcp);
+      if (level == FilterLevel::kTorque) {
+        nonlinear_effects(*a.model, d, qa, qda);
+        crba_from_kinematics(*a.model, d);
+        cholesky(d);
+        a.Minv.setIdentity();
+        mass_solve(d, a.Minv);
+        osc_terms(d, a.J);
+        // Sampled-data correction: the command is held for one period while M(q) and c + g
+        // change. Predict q̈ at the end of the period under the previous command and use the
+        // period's mean acceleration, q̈ + ½(q̈(t+T) − q̈(t)), in every row (O(T²) exact).
+        if (have_command) a.uprev = last_safe.segment(a.offset, a.dof);
+        else a.uprev = d.nle;  // first step: assume gravity/bias compensation
+        a.tmp = a.uprev - d.nle;
+        a.tmp2.noalias() = a.Minv * a.tmp;  // q̈(t)
+        a.q1 = qa + s.period_s * qda + 0.5 * s.period_s * s.period_s * a.tmp2;
+        a.qd1 = qda + s.period_s * a.tmp2;
+        const Eigen::VectorXd& qdd1 = forward_dynamics(*a.model, *a.ahead, a.q1, a.qd1, a.uprev);
+        a.qdd_corr = 0.5 * (qdd1 - a.tmp2);
+        if (!a.qdd_corr.allFinite() || !s.sampled_data_correction) a.qdd_corr.setZero();
+      } else {
+        // damped pseudo-inverse J⁺ = Jᵀ (J Jᵀ + λ² I)⁻¹ and N = I − J⁺ J (eqs 21, 23)
+        Matrix6d JJt;
+        JJt.noalias() = a.J * a.J.transpose();
+        JJt.diagonal().array() += 1e-6;
+        const Eigen::LDLT<Matrix6d> ldlt(JJt);
+        Matrix6d inv = ldlt.solve(Matrix6d::Identity());
+        a.Jpinv.noalias() = a.J.transpose() * inv;
+        a.Nv.setIdentity();
+        a.Nv.noalias() -= a.Jpinv * a.J;
+      }
+    }
+    if (nom.source == Nominal::Source::kJointCommand) u_nom = nom.joint_command;
+    else nominal_from_targets(q, qd, nom);
+    objective();
+    update_bodies();
+    if (level == FilterLevel::kTorque) {
+      for (ArmWork& a : arms) {
+        a.q1 = q.segment(a.offset, a.dof) + kDriftEps * qd.segment(a.offset, a.dof);
+        forward_kinematics(*a.model, *a.ahead, a.q1);
+        forward_velocity(*a.model, *a.ahead, qd.segment(a.offset, a.dof));
+      }
+      for (std::size_t i = 0; i < bodies.size(); ++i) {
+        const CollisionBody& b = bodies[i];
+        const Data& d = *arms[static_cast<std::size_t>(b.arm)].ahead;
+        world_eps[i].a = to_world(d, b.link, b.shape.a);
+        world_eps[i].b = to_world(d, b.link, b.shape.b);
+        world_eps[i].radius = b.shape.radius;
+      }
+    }
+    diag.status = StepStatus::kOk;
+    if (!build_rows(q, qd)) {
+      fallback(qd, cmd);
+      last_safe = cmd;
+      diag.outcome = FilterOutcome::kFallback;
+      finish(t0, cmd);
+      return diag.status;
+    }
+    // bounds on u, then on δ = u − u_nom
+    for (const ArmWork& a : arms)
+      for (int j = 0; j < a.dof; ++j) {
+        const JointLimits& lim = a.model->link(j).limits;
+        const int c = a.offset + j;
+        if (level == FilterLevel::kTorque) {
+          lb[c] = -lim.torque_max;
+          ub[c] = lim.torque_max;
+        } else {
+          const double gamma = s.class_k[0].gamma;
+          double lo = -lim.velocity_max, hi = lim.velocity_max;
+          if (!a.model->link(j).continuous) {
+            lo = std::max(lo, -gamma * (q[c] - lim.position_min));  // eq 15 on q − q_min, as a bound
+            hi = std::min(hi, gamma * (lim.position_max - q[c]));
+          }
+          const double dv = lim.acceleration_max * s.period_s;
+          const double alo = std::max(lo, qd[c] - dv), ahi = std::min(hi, qd[c] + dv);
+          if (alo <= ahi) {
+            lo = alo;
+            hi = ahi;
+          }
+          if (lo > hi) lo = hi = 0.5 * (lo + hi);
+          lb[c] = lo;
+          ub[c] = hi;
+        }
+      }
+    lb -= u_nom;
+    ub -= u_nom;
+    const int m = rows.size;
+    l.head(m).noalias() = rows.A.topRows(m) * u_nom;
+    l.head(m) = rows.b.head(m) - l.head(m);
+    const qp::ProblemView hard_problem(P, qvec, rows.A.topRows(m), l.head(m), u.head(m), lb, ub);
+    qp::Status st = have_warm ? hard.solve(hard_problem, result, qp::WarmStart{warm_rows, warm_bounds})
+                              : hard.solve(hard_problem, result);
+    diag.qp_iterations = result.iterations;
+    diag.outcome = FilterOutcome::kModified;
+    if (st == qp::Status::kInfeasible) {
+      // eq 19 on the rows that can be in conflict: those the nominal violates or that are close
+      // to their boundary. Far rows stay hard, which keeps the augmented QP small.
+      for (int r = 0; r < m; ++r) soft_rho[r] = (l[r] > -1e-9 || rows.h[r] < s.soft_activation) ? s.soft_rho : 0.0;
+      const qp::ProblemView soft_problem(P, qvec, rows.A.topRows(m), l.head(m), u.head(m), lb, ub, soft_rho.head(m));
+      st = soft.solve(soft_problem, result);
+      diag.qp_iterations += result.iterations;
+      if (st == qp::Status::kInfeasible) {  // the conflict involves far rows too: all rows soft
+        soft_rho.head(m).setConstant(s.soft_rho);
+        st = soft.solve(soft_problem, result);
+        diag.qp_iterations += result.iterations;
+      }
+      diag.outcome = FilterOutcome::kSlack;
+      if (st == qp::Status::kSolved) {
+        diag.slack_max = result.slack().maxCoeff();
+        diag.slack_sum = result.slack().sum();
+      }
+    }
+    diag.qp_status = static_cast<int>(st);
+    if (st != qp::Status::kSolved || !result.x().allFinite()) {
+      fallback(qd, cmd);
+      diag.outcome = FilterOutcome::kFallback;
+      have_warm = false;
+    } else {
+      cmd = u_nom + result.x();
+      bool any_active = false;
+      const auto ra = result.row_active();
+      for (int r = 0; r < m; ++r) {
+        warm_rows[static_cast<std::size_t>(r)] = ra[static_cast<std::size_t>(r)];
+        if (ra[static_cast<std::size_t>(r)] != qp::ActiveSide::kInactive) {
+          any_active = true;
+          diag.active.push_back(r);
+        }
+      }
+      const auto ba = result.bound_active();
+      for (int j = 0; j < n; ++j) {
+        warm_bounds[static_cast<std::size_t>(j)] = ba[static_cast<std::size_t>(j)];
+        any_active = any_active || ba[static_cast<std::size_t>(j)] != qp::ActiveSide::kInactive;
+      }
+      have_warm = diag.outcome == FilterOutcome::kModified;
+      if (!any_active && diag.outcome == FilterOutcome::kModified) {
+        cmd = u_nom;  // exactly the nominal command (δ = 0 when no constraint is active)
+        diag.outcome = FilterOutcome::kNominal;
+      }
+    }
+    last_safe = cmd;
+    have_command = true;
+    finish(t0, cmd);
+    return diag.status;
+  }
+
+  void finish(std::chrono::steady_clock::time_point t0, const Eigen::Ref<Eigen::VectorXd>& cmd) noexcept {
+    diag.h_min.fill(kInf);
+    for (int r = 0; r < rows.size; ++r) {
+      auto& hm = diag.h_min[static_cast<std::size_t>(rows.category[static_cast<std::size_t>(r)])];
+      hm = std::min(hm, rows.h[r]);
+    }
+    if (level == FilterLevel::kVelocity) {  // C_lim lives in the bounds at velocity level
+      auto& hm = diag.h_min[0];
+      for (const ArmWork& a : arms)
+        for (int j = 0; j < a.dof; ++j) {
+          const JointLimits& lim = a.model->link(j).limits;
+          const int c = a.offset + j;
+          if (!a.model->link(j).continuous) hm = std::min({hm, qbuf[c] - lim.position_min, lim.position_max - qbuf[c]});
+          hm = std::min(hm, lim.velocity_max - std::abs(qdbuf[c]));
+        }
+    }
+    diag.rows = rows.size;
+    diag.active_rows = static_cast<int>(diag.active.size());
+    diag.correction_norm = (cmd - u_nom).norm();
+    diag.compute_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  }
+
+  Eigen::VectorXd qbuf, qdbuf;
+};
+
+CellFilter::CellFilter(const Cell& cell, FilterLevel level, FilterSettings settings, Environment env)
+    : impl_(std::make_unique<Impl>(cell, level, settings, std::move(env))) {}
+CellFilter::~CellFilter() = default;
+CellFilter::CellFilter(CellFilter&&) noexcept = default;
+CellFilter& CellFilter::operator=(CellFilter&&) noexcept = default;
+
+void CellFilter::set_environment(Environment env) { impl_->set_environment(std::move(env)); }
+
+StepStatus CellFilter::step(const Eigen::Ref<const Eigen::VectorXd>& q, const Eigen::Ref<const Eigen::VectorXd>& qd,
+                            const Nominal& nominal, Eigen::Ref<Eigen::VectorXd> command) noexcept {
+  return impl_->step(q, qd, nominal, command);
+}
+
+const Diagnostics& CellFilter::diagnostics() const noexcept { return impl_->diag; }
+const RowSet& CellFilter::rows() const noexcept { return impl_->rows; }
+const std::string& CellFilter::row_name(int row) const noexcept {
+  if (row < 0 || row >= impl_->rows.size) return impl_->empty_name;
+  return impl_->names[impl_->rows.name_id[static_cast<std::size_t>(row)]];
+}
+const Eigen::VectorXd& CellFilter::nominal_command() const noexcept { return impl_->u_nom; }
+FilterLevel CellFilter::level() const noexcept { return impl_->level; }
+int CellFilter::dof() const noexcept { return impl_->n; }
+int CellFilter::arms() const noexcept { return static_cast<int>(impl_->arms.size()); }
+int CellFilter::arm_offset(int arm) const noexcept { return impl_->arms[static_cast<std::size_t>(arm)].offset; }
+const Cell& CellFilter::cell() const noexcept { return impl_->cell; }
+const std::vector<CollisionBody>& CellFilter::bodies() const noexcept { return impl_->bodies; }
+const std::vector<std::pair<int, int>>& CellFilter::self_pairs() const noexcept { return impl_->self_pairs; }
+FilterSettings& CellFilter::settings() noexcept { return impl_->s; }
+
+}  // namespace semsafe

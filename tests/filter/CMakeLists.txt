@@ -1,0 +1,5 @@
+semsafe_add_test(test_filter SOURCES test_filter.cpp LABELS filter)
+semsafe_add_benchmark(semsafe_bench_filter SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/../bench/filter_bench.cpp)
+if(TARGET semsafe_bench_filter)
+  target_include_directories(semsafe_bench_filter PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+endif()

@@ -1,0 +1,334 @@
+// The OSCBF filters on the paper's dual-arm cell: minimal invasiveness, forward invariance under
+// adversarial nominal commands, task convergence, bad input, no allocation in step, and the
+// structure of the row set.
+#include <gtest/gtest.h>
+
+#include "alloc_counter.hpp"
+#include "filter_test_util.hpp"
+
+namespace {
+
+using namespace semsafe;
+using semsafe::testing::dual_cell;
+
+const Cell& cell() {
+  static const Cell c = dual_cell();
+  return c;
+}
+
+Eigen::VectorXd home(const CellFilter& f) {
+  Eigen::VectorXd q(f.dof());
+  q << 0.0, -1.6, 1.6, -1.6, -1.6, 0.0, 0.0, -1.6, 1.6, -1.6, -1.6, 0.0;
+  return q;
+}
+
+class BothLevels : public ::testing::TestWithParam<FilterLevel> {};
+
+TEST_P(BothLevels, RowSetCoversEveryCategoryWithNames) {
+  CellFilter f(cell(), GetParam(), {}, semsafe::testing::cell_environment());
+  Eigen::VectorXd q = home(f), qd = Eigen::VectorXd::Zero(f.dof()), cmd(f.dof());
+  Nominal nom;
+  ASSERT_EQ(f.step(q, qd, nom, cmd), StepStatus::kOk);
+  const Diagnostics& d = f.diagnostics();
+  EXPECT_GE(d.rows, 100);  // SPEC §11: about 100–150 rows for the dual-arm cell
+  for (int c = 0; c < kNumBarrierCategories - 1; ++c) EXPECT_TRUE(std::isfinite(d.h_min[static_cast<std::size_t>(c)])) << c;
+  EXPECT_GT(d.h_min[1], 0.0);  // home posture is collision-free
+  EXPECT_GT(d.h_min[2], 0.0);
+  std::printf("[%s] %d rows, %zu self pairs, h_min: lim %.3f self %.3f env %.3f\n", GetParam() == FilterLevel::kTorque ? "torque" : "velocity",
+              d.rows, f.self_pairs().size(), d.h_min[0], d.h_min[1], d.h_min[2]);
+  EXPECT_NE(f.row_name(0).find("C_"), std::string::npos);
+  EXPECT_TRUE(f.row_name(d.rows).empty());
+}
+
+TEST_P(BothLevels, MinimallyInvasiveWhenNothingIsActive) {
+  CellFilter f(cell(), GetParam(), {}, semsafe::testing::cell_environment());
+  Eigen::VectorXd q = home(f), qd = Eigen::VectorXd::Zero(f.dof()), cmd(f.dof());
+  Nominal nom;
+  nom.source = Nominal::Source::kJointCommand;
+  nom.joint_command = Eigen::VectorXd::Zero(f.dof());
+  if (GetParam() == FilterLevel::kTorque) {
+    // gravity compensation plus a small torque: safe, well inside every limit
+    Data d(cell().robots[0].model), d2(cell().robots[1].model);
+    nom.joint_command.head(6) = gravity(cell().robots[0].model, d, q.head(6));
+    nom.joint_command.tail(6) = gravity(cell().robots[1].model, d2, q.tail(6));
+    nom.joint_command[0] += 0.5;
+  } else {
+    nom.joint_command[0] = 0.01;
+    nom.joint_command[7] = -0.01;
+  }
+  ASSERT_EQ(f.step(q, qd, nom, cmd), StepStatus::kOk);
+  EXPECT_EQ(f.diagnostics().outcome, FilterOutcome::kNominal);
+  EXPECT_LE((cmd - nom.joint_command).cwiseAbs().maxCoeff(), 1e-12);
+}
+
+TEST_P(BothLevels, RejectsBadInputAndKeepsTheLastSafeCommand) {
+  CellFilter f(cell(), GetParam(), {}, semsafe::testing::cell_environment());
+  Eigen::VectorXd q = home(f), qd = Eigen::VectorXd::Zero(f.dof()), cmd(f.dof());
+  Nominal nom;
+  ASSERT_EQ(f.step(q, qd, nom, cmd), StepStatus::kOk);
+  const Eigen::VectorXd safe = cmd;
+  Eigen::VectorXd bad = q;
+  bad[3] = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_EQ(f.step(bad, qd, nom, cmd), StepStatus::kInvalidInput);
+  EXPECT_TRUE(cmd.allFinite());
+  EXPECT_EQ(cmd, safe);
+  bad = q;
+  bad[2] = 100.0;  // beyond ±2π
+  EXPECT_EQ(f.step(bad, qd, nom, cmd), StepStatus::kInvalidInput);
+  Eigen::VectorXd shortq = q.head(6);
+  EXPECT_EQ(f.step(shortq, qd, nom, cmd), StepStatus::kInvalidInput);
+  nom.source = Nominal::Source::kJointCommand;
+  nom.joint_command = Eigen::VectorXd::Constant(f.dof(), std::numeric_limits<double>::infinity());
+  EXPECT_EQ(f.step(q, qd, nom, cmd), StepStatus::kInvalidInput);
+  EXPECT_EQ(cmd, safe);
+}
+
+TEST_P(BothLevels, StepAllocatesNothing) {
+  ASSERT_TRUE(semsafe::testing::interposer_active());
+  CellFilter f(cell(), GetParam(), {}, semsafe::testing::cell_environment());
+  Eigen::VectorXd q = home(f), qd = Eigen::VectorXd::Constant(f.dof(), 0.1), cmd(f.dof());
+  Nominal nom;
+  nom.targets.resize(2);
+  nom.targets[0] = {true, Vec3(0.5, 0.3, 0.1), Mat3::Identity(), Vec3::Zero(), Vec3::Zero()};  // into the laptop
+  nom.targets[1] = {true, Vec3(0.3, 0.0, 0.4), Mat3::Identity(), Vec3::Zero(), Vec3::Zero()};  // towards the UR5e
+  f.step(q, qd, nom, cmd);
+  semsafe::testing::AllocationScope scope;
+  for (int k = 0; k < 20; ++k) {
+    f.step(q, qd, nom, cmd);
+    q += 0.002 * cmd.cwiseMin(1.0).cwiseMax(-1.0);
+  }
+  EXPECT_EQ(scope.allocations(), 0u);
+}
+
+// Forward invariance: from random safe starts, adversarial nominal commands drive each arm to a
+// random target posture (through the other arm, the table and the obstacles); every barrier
+// stays non-negative in closed loop.
+TEST_P(BothLevels, ForwardInvarianceUnderAdversarialNominal) {
+  const FilterLevel level = GetParam();
+  FilterSettings s;
+  CellFilter f(cell(), level, s, semsafe::testing::cell_environment());
+  semsafe::testing::Plant plant(cell(), level, s.period_s);
+  std::mt19937 rng(level == FilterLevel::kTorque ? 21 : 12);
+  const int starts = 200, steps = 1000;  // 2 s each at 500 Hz
+  Eigen::VectorXd cmd(f.dof()), zero = Eigen::VectorXd::Zero(f.dof());
+  double min_h[kNumBarrierCategories] = {1e9, 1e9, 1e9, 1e9};
+  int episodes = 0, modified_steps = 0, slack_steps = 0, fallback_steps = 0;
+  double max_tau_ratio = 0.0, max_qd_ratio = 0.0;
+  Nominal probe;
+  for (int e = 0; episodes < starts && e < 20 * starts; ++e) {
+    const Eigen::VectorXd q0 = semsafe::testing::random_config(f, rng);
+    f.step(q0, zero, probe, cmd);
+    const auto& d0 = f.diagnostics();
+    if (d0.status != StepStatus::kOk || d0.h_min[1] < 0.02 || d0.h_min[2] < 0.02) continue;  // not a safe start
+    ++episodes;
+    const Eigen::VectorXd target = semsafe::testing::random_config(f, rng);
+    plant.q = q0;
+    plant.qd = zero;
+    Nominal nom;
+    nom.source = Nominal::Source::kJointCommand;
+    nom.joint_command = zero;
+    std::vector<std::unique_ptr<Data>> dd;
+    for (const auto& r : cell().robots) dd.push_back(std::make_unique<Data>(r.model));
+    for (int k = 0; k < steps; ++k) {
+      if (level == FilterLevel::kVelocity) {
+        nom.joint_command = 3.0 * (target - plant.q);  // aggressive, saturating
+      } else {
+        int o = 0;
+        for (std::size_t a = 0; a < cell().robots.size(); ++a) {
+          const Model& m = cell().robots[a].model;
+          const Eigen::VectorXd g = gravity(m, *dd[a], plant.q.segment(o, 6));
+          nom.joint_command.segment(o, 6) = g + m.torque_max().cwiseProduct(
+                                                    (2.0 * (target.segment(o, 6) - plant.q.segment(o, 6)) - 0.5 * plant.qd.segment(o, 6)).cwiseMax(-1.0).cwiseMin(1.0));
+          o += 6;
+        }
+      }
+      ASSERT_EQ(f.step(plant.q, plant.qd, nom, cmd), StepStatus::kOk) << "episode " << episodes << " step " << k;
+      const auto& d = f.diagnostics();
+      for (int c = 0; c < kNumBarrierCategories; ++c) min_h[c] = std::min(min_h[c], d.h_min[static_cast<std::size_t>(c)]);
+      if (std::getenv("SEMSAFE_DEBUG_FI") && (d.h_min[1] < -1e-4 || d.h_min[2] < -1e-4 || d.h_min[0] < -1e-4)) {
+        int worst = 0;
+        for (int r = 0; r < d.rows; ++r) worst = f.rows().h[r] < f.rows().h[worst] ? r : worst;
+        double viol = 0.0;
+        int vr = -1;
+        for (int r = 0; r < d.rows; ++r) {
+          const double v = f.rows().A.row(r).dot(cmd) - f.rows().b[r];
+          if (v < viol) { viol = v; vr = r; }
+        }
+        std::printf("ep %d step %d outcome %d h %.4f row %s qp %d | worst row residual %.3e (%s)\n", episodes, k, int(d.outcome), f.rows().h[worst],
+                    f.row_name(worst).c_str(), d.qp_status, viol, vr >= 0 ? f.row_name(vr).c_str() : "-");
+      }
+      modified_steps += d.outcome == FilterOutcome::kModified;
+      slack_steps += d.outcome == FilterOutcome::kSlack;
+      fallback_steps += d.outcome == FilterOutcome::kFallback;
+      ASSERT_TRUE(cmd.allFinite());
+      for (int j = 0; j < f.dof(); ++j) {
+        const auto& lim = cell().robots[static_cast<std::size_t>(j / 6)].model.link(j % 6).limits;
+        if (level == FilterLevel::kTorque) max_tau_ratio = std::max(max_tau_ratio, std::abs(cmd[j]) / lim.torque_max);
+        max_qd_ratio = std::max(max_qd_ratio, std::abs(plant.qd[j]) / lim.velocity_max);
+      }
+      plant.step(cmd);
+    }
+  }
+  std::printf("[%s] %d episodes × %d steps: min h lim %.2e self %.2e env %.2e; modified %d, slack %d, fallback %d steps; "
+              "max |τ|/τmax %.3f, max |q̇|/q̇max %.3f\n",
+              level == FilterLevel::kTorque ? "torque" : "velocity", episodes, steps, min_h[0], min_h[1], min_h[2], modified_steps,
+              slack_steps, fallback_steps, max_tau_ratio, max_qd_ratio);
+  ASSERT_EQ(episodes, starts);
+  EXPECT_GT(modified_steps, steps);  // the adversary really pushed against the barriers
+  EXPECT_GE(min_h[1], -1e-6);
+  EXPECT_GE(min_h[2], -1e-6);
+  EXPECT_GE(min_h[0], -1e-6);
+  EXPECT_LE(max_tau_ratio, 1.0 + 1e-9);
+  EXPECT_LE(max_qd_ratio, 1.0 + 1e-6);
+}
+
+TEST_P(BothLevels, TaskConvergesForBothArms) {
+  const FilterLevel level = GetParam();
+  FilterSettings s;
+  CellFilter f(cell(), level, s, semsafe::testing::cell_environment());
+  semsafe::testing::Plant plant(cell(), level, s.period_s);
+  plant.q = home(f);
+  plant.qd = Eigen::VectorXd::Zero(f.dof());
+  // targets: 10 cm moves of each TCP from its home position, keeping the orientation
+  Eigen::VectorXd cmd(f.dof());
+  std::vector<Iso3> start;
+  for (int a = 0; a < 2; ++a) {
+    Data d(cell().robots[static_cast<std::size_t>(a)].model);
+    const Model& m = cell().robots[static_cast<std::size_t>(a)].model;
+    forward_kinematics(m, d, plant.q.segment(6 * a, 6));
+    start.push_back(d.frame[static_cast<std::size_t>(m.require_frame("tcp"))]);
+  }
+  Nominal nom;
+  nom.targets.resize(2);
+  nom.targets[0] = {true, start[0].translation() + Vec3(0.1, 0.05, 0.05), start[0].linear(), Vec3::Zero(), Vec3::Zero()};
+  nom.targets[1] = {true, start[1].translation() + Vec3(-0.05, -0.1, 0.05), start[1].linear(), Vec3::Zero(), Vec3::Zero()};
+  for (int k = 0; k < 2500; ++k) {  // 5 s
+    ASSERT_EQ(f.step(plant.q, plant.qd, nom, cmd), StepStatus::kOk);
+    plant.step(cmd);
+  }
+  for (int a = 0; a < 2; ++a) {
+    const Model& m = cell().robots[static_cast<std::size_t>(a)].model;
+    Data d(m);
+    forward_kinematics(m, d, plant.q.segment(6 * a, 6));
+    const Iso3& T = d.frame[static_cast<std::size_t>(m.require_frame("tcp"))];
+    const double err = (T.translation() - nom.targets[static_cast<std::size_t>(a)].position).norm();
+    const double rot = Eigen::AngleAxisd(T.linear() * nom.targets[static_cast<std::size_t>(a)].rotation.transpose()).angle();
+    std::printf("[%s] arm %d: position error %.2e m, orientation error %.2e rad\n", level == FilterLevel::kTorque ? "torque" : "velocity", a, err, rot);
+    EXPECT_LT(err, 1e-3);
+    EXPECT_LT(rot, 1e-2);
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(Levels, BothLevels, ::testing::Values(FilterLevel::kVelocity, FilterLevel::kTorque),
+                         [](const auto& info) { return info.param == FilterLevel::kTorque ? std::string("torque") : std::string("velocity"); });
+
+}  // namespace
+
+namespace {
+
+// Every barrier row against finite differences of its own h along a trajectory: with the class-K
+// gains set to zero, a velocity-level row reads a·q̇ − b = ḣ and a torque-level row a·Γ − b = ḧ
+// (for the joint-velocity rows, whose relative degree is one, ḣ).
+TEST(BarrierRows, MatchFiniteDifferencesOfH) {
+  using namespace semsafe;
+  for (FilterLevel level : {FilterLevel::kVelocity, FilterLevel::kTorque}) {
+    FilterSettings s;
+    for (auto& k : s.class_k) k = ClassK{0.0, 0.0, 0.0};
+    s.sampled_data_correction = false;  // rows then express the instantaneous ḣ / ḧ exactly
+    CellFilter f(cell(), level, s, semsafe::testing::cell_environment());
+    CellFilter g(cell(), level, s, semsafe::testing::cell_environment());
+    std::mt19937 rng(4);
+    std::uniform_real_distribution<double> u(-1.0, 1.0);
+    Nominal nom;
+    Eigen::VectorXd cmd(f.dof()), cmd2(f.dof());
+    double worst = 0.0;
+    std::string worst_name;
+    int checked = 0;
+    for (int trial = 0; trial < 40; ++trial) {
+      const Eigen::VectorXd q = semsafe::testing::random_config(f, rng);
+      Eigen::VectorXd qd(f.dof()), tau(f.dof());
+      for (int j = 0; j < f.dof(); ++j) {
+        qd[j] = 0.5 * u(rng);
+        tau[j] = 10.0 * u(rng);
+      }
+      ASSERT_EQ(f.step(q, qd, nom, cmd), StepStatus::kOk);
+      const RowSet& R = f.rows();
+      // the state's acceleration under Γ = tau (torque level) or zero (velocity level)
+      Eigen::VectorXd qdd = Eigen::VectorXd::Zero(f.dof());
+      if (level == FilterLevel::kTorque) {
+        for (int a = 0; a < 2; ++a) {
+          const Model& m = cell().robots[static_cast<std::size_t>(a)].model;
+          Data d(m);
+          qdd.segment(6 * a, 6) = forward_dynamics(m, d, q.segment(6 * a, 6), qd.segment(6 * a, 6), tau.segment(6 * a, 6));
+        }
+      }
+      const double dt = 1e-5;
+      auto h_at = [&](double t, Eigen::VectorXd& out) {
+        const Eigen::VectorXd qt = q + t * qd + 0.5 * t * t * qdd, qdt = qd + t * qdd;
+        EXPECT_EQ(g.step(qt, qdt, nom, cmd2), StepStatus::kOk);
+        out = g.rows().h.head(g.rows().size);
+      };
+      Eigen::VectorXd hp, h0, hm;
+      h_at(dt, hp);
+      h_at(0.0, h0);
+      h_at(-dt, hm);
+      for (int r = 0; r < R.size; ++r) {
+        const bool first_order = level == FilterLevel::kVelocity || f.row_name(r).find("qd_max") != std::string::npos;
+        const double fd = first_order ? (hp[r] - hm[r]) / (2 * dt) : (hp[r] - 2 * h0[r] + hm[r]) / (dt * dt);
+        const double row = R.A.row(r).dot(level == FilterLevel::kTorque ? tau : qd) - R.b[r];
+        if (std::abs(hp[r] - hm[r]) > 1e-3) continue;  // a witness feature switched inside the stencil
+        const double err = std::abs(fd - row) / std::max(1.0, std::abs(fd));
+        if (std::getenv("SEMSAFE_DEBUG_ROWS") && err > 1e-3) std::printf("  %s fd %.5f row %.5f\n", f.row_name(r).c_str(), fd, row);
+        ++checked;
+        if (err > worst) {
+          worst = err;
+          worst_name = f.row_name(r);
+        }
+      }
+    }
+    std::printf("[%s] %d rows checked: worst relative |row − FD| %.2e (%s)\n", level == FilterLevel::kTorque ? "torque" : "velocity",
+                checked, worst, worst_name.c_str());
+    EXPECT_LT(worst, level == FilterLevel::kTorque ? 1e-3 : 1e-6);
+  }
+}
+
+}  // namespace
+
+namespace {
+
+// When the QP cannot be solved, the defined fallback brakes: velocity level decelerates every
+// joint towards zero within its acceleration limit; torque level commands the braking torque
+// M(−q̇/T) + c + g clamped to the torque limits. Always flagged.
+TEST(Fallback, BrakesWithinLimitsAndIsReported) {
+  using namespace semsafe;
+  for (FilterLevel level : {FilterLevel::kVelocity, FilterLevel::kTorque}) {
+    FilterSettings s;
+    s.qp_max_iterations = 0;  // every QP that needs an iteration fails
+    CellFilter f(cell(), level, s, semsafe::testing::cell_environment());
+    Eigen::VectorXd q = home(f), qd = Eigen::VectorXd::Constant(f.dof(), 0.5), cmd(f.dof());
+    Nominal nom;
+    nom.source = Nominal::Source::kJointCommand;
+    nom.joint_command = Eigen::VectorXd::Constant(f.dof(), level == FilterLevel::kTorque ? 1000.0 : 3.0);  // far outside the limits
+    ASSERT_EQ(f.step(q, qd, nom, cmd), StepStatus::kOk);
+    EXPECT_EQ(f.diagnostics().outcome, FilterOutcome::kFallback);
+    for (int j = 0; j < f.dof(); ++j) {
+      const auto& lim = cell().robots[static_cast<std::size_t>(j / 6)].model.link(j % 6).limits;
+      if (level == FilterLevel::kVelocity) {
+        EXPECT_NEAR(cmd[j], 0.5 - lim.acceleration_max * s.period_s, 1e-12);
+      } else {
+        EXPECT_LE(std::abs(cmd[j]), lim.torque_max + 1e-12);
+      }
+    }
+    if (level == FilterLevel::kTorque) {
+      // the braking torque decelerates every joint (q̈ opposes q̇) — check through forward dynamics
+      for (int a = 0; a < 2; ++a) {
+        const Model& m = cell().robots[static_cast<std::size_t>(a)].model;
+        Data d(m);
+        const Eigen::VectorXd qdd = forward_dynamics(m, d, q.segment(6 * a, 6), qd.segment(6 * a, 6), cmd.segment(6 * a, 6));
+        EXPECT_LT(qd.segment(6 * a, 6).dot(qdd), 0.0);
+      }
+    }
+  }
+}
+
+}  // namespace
