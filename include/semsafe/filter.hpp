@@ -70,6 +70,9 @@ struct FilterSettings {
   // Torque level: use the period's mean acceleration under the held command (predicted one
   // period ahead with the previous command) instead of the instantaneous one in every row.
   bool sampled_data_correction = true;
+  // Torque level: rows closer than this [m] get the exact drift term (witness sliding, normal
+  // turning) by a directional difference; farther rows, far from active, keep the point term.
+  double exact_drift_distance_m = 0.25;
   double stale_input_s = 0.0;              // unused here; semantic staleness lives in the scene layer
 };
 

@@ -251,11 +251,21 @@ struct CellFilter::Impl {
       const double hdot = grad.dot(qd) + hdot_extra;
       double rhs = -k.gamma2 * (hdot + k.gamma1 * h) - k.gamma1 * hdot - bias;
       for (const ArmWork& a : arms) {
-        const auto g = grad.segment(a.offset, a.dof);
-        if (g.cwiseAbs().maxCoeff() == 0.0) continue;
-        rhs -= g.dot(a.qdd_corr);
-        rows.A.row(r).segment(a.offset, a.dof).noalias() = g.transpose() * a.Minv;
-        rhs += rows.A.row(r).segment(a.offset, a.dof).dot(a.data->nle);
+        const double* g = grad.data() + a.offset;
+        bool any = false;
+        for (int k = 0; k < a.dof; ++k) any = any || g[k] != 0.0;
+        if (!any) continue;
+        // row = gᵀ M⁻¹ (M⁻¹ symmetric: column c of M⁻¹ is contiguous); plain loops beat Eigen's
+        // dynamic-size gemv dispatch at 6–7 joints
+        const double* Mi = a.Minv.data();
+        for (int c = 0; c < a.dof; ++c) {
+          const double* col = Mi + static_cast<std::ptrdiff_t>(c) * a.dof;
+          double acc = 0.0;
+          for (int k = 0; k < a.dof; ++k) acc += g[k] * col[k];
+          rows.A(r, a.offset + c) = acc;
+          rhs += acc * a.data->nle[c];
+          rhs -= g[c] * a.qdd_corr[c];
+        }
       }
       rows.b[r] = rhs;
     }
@@ -328,7 +338,9 @@ struct CellFilter::Impl {
             // capsules and the turning of the normal, which the point term above leaves out:
             // take it as a directional difference of ḣ along the drift, q → q + ε q̇, unless a
             // witness feature switches inside ε (then the point term stands).
-            const geometry::DistanceResult re = geometry::distance(world_eps[static_cast<std::size_t>(sp.body_a)], world_eps[static_cast<std::size_t>(sp.body_b)]);
+            const geometry::DistanceResult re = h < s.exact_drift_distance_m
+                ? geometry::distance(world_eps[static_cast<std::size_t>(sp.body_a)], world_eps[static_cast<std::size_t>(sp.body_b)])
+                : geometry::DistanceResult{0.0, {}, {}, Vec3::UnitZ(), geometry::QueryStatus::kInvalidShape, 0};
             if (re.ok() && (re.point_a - r.point_a).norm() < 1e-4 && (re.point_b - r.point_b).norm() < 1e-4) {
               const Vec3 pbe = re.point_b + A_radius(sp.body_b) * re.normal, pae = re.point_a - A_radius(sp.body_a) * re.normal;
               const double hdot_eps = re.normal.dot(point_velocity(*ab.model, *ab.ahead, B.link, pbe).head<3>() -
@@ -370,7 +382,8 @@ struct CellFilter::Impl {
           extra = -r.normal.dot(v_obs);  // the obstacle's own motion: ḣ gains −nᵀ v_obs
           if (level == FilterLevel::kTorque) {
             bias = point_bias(ab, B.link, pb, r.normal);
-            if (sp.kind != RowKind::kTable) {  // table rows are exact (constant normal, axis point)
+            // table rows are exact (constant normal, axis point); far rows keep the point term
+            if (sp.kind != RowKind::kTable && h < s.exact_drift_distance_m) {
               // full drift term by a directional difference of ḣ, as for the pair rows
               const geometry::Capsule& ce = world_eps[static_cast<std::size_t>(sp.body_b)];
               geometry::DistanceResult re;

@@ -235,6 +235,7 @@ TEST(BarrierRows, MatchFiniteDifferencesOfH) {
     FilterSettings s;
     for (auto& k : s.class_k) k = ClassK{0.0, 0.0, 0.0};
     s.sampled_data_correction = false;  // rows then express the instantaneous ḣ / ḧ exactly
+    s.exact_drift_distance_m = std::numeric_limits<double>::infinity();  // exact drift on every row
     CellFilter f(cell(), level, s, semsafe::testing::cell_environment());
     CellFilter g(cell(), level, s, semsafe::testing::cell_environment());
     std::mt19937 rng(4);
