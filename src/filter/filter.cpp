@@ -193,9 +193,17 @@ struct CellFilter::Impl {
         specs.push_back({RowKind::kTable, BarrierCategory::kEnvironment, -1, 0, -1, int(bi), name("C_env table ~ " + b.name + (two ? " (end a)" : ""))});
         if (two) specs.push_back({RowKind::kTable, BarrierCategory::kEnvironment, -1, 1, -1, int(bi), name("C_env table ~ " + b.name + " (end b)")});
       }
+      // Obstacle rows: the capsule, plus its two end spheres. When the capsule lies parallel to a
+      // facet the capsule's witness is the middle of the overlap, whose rate is the mean of the
+      // ends'; the end rows keep each end from dipping while the other rises.
       if (b.link >= 2)
-        for (std::size_t k = 0; k < env.obstacles.size(); ++k)
+        for (std::size_t k = 0; k < env.obstacles.size(); ++k) {
           specs.push_back({RowKind::kObstacle, BarrierCategory::kEnvironment, -1, -1, int(k), int(bi), name("C_env " + env.obstacle_names[k] + " ~ " + b.name)});
+          if ((b.shape.b - b.shape.a).norm() > 0.0) {
+            specs.push_back({RowKind::kObstacle, BarrierCategory::kEnvironment, -1, 0, int(k), int(bi), name("C_env " + env.obstacle_names[k] + " ~ " + b.name + " (end a)")});
+            specs.push_back({RowKind::kObstacle, BarrierCategory::kEnvironment, -1, 1, int(k), int(bi), name("C_env " + env.obstacle_names[k] + " ~ " + b.name + " (end b)")});
+          }
+        }
       if (b.link >= 1)
         for (std::size_t k = 0; k < env.moving.size(); ++k)
           specs.push_back({RowKind::kMoving, BarrierCategory::kEnvironment, -1, -1, int(k), int(bi), name("C_env " + env.moving[k].name + " ~ " + b.name)});
@@ -354,7 +362,12 @@ struct CellFilter::Impl {
         case RowKind::kObstacle:
         case RowKind::kMoving: {
           const CollisionBody& B = bodies[static_cast<std::size_t>(sp.body_b)];
-          const geometry::Capsule& cap = world[static_cast<std::size_t>(sp.body_b)];
+          geometry::Capsule cap = world[static_cast<std::size_t>(sp.body_b)];
+          geometry::Capsule cap_eps = world_eps[static_cast<std::size_t>(sp.body_b)];
+          if (sp.kind == RowKind::kObstacle && sp.joint >= 0) {  // one end sphere of the capsule
+            cap.a = cap.b = sp.joint == 0 ? cap.a : cap.b;
+            cap_eps.a = cap_eps.b = sp.joint == 0 ? cap_eps.a : cap_eps.b;
+          }
           geometry::DistanceResult r;
           Vec3 v_obs = Vec3::Zero();
           if (sp.kind == RowKind::kTable) {
@@ -385,7 +398,7 @@ struct CellFilter::Impl {
             // table rows are exact (constant normal, axis point); far rows keep the point term
             if (sp.kind != RowKind::kTable && h < s.exact_drift_distance_m) {
               // full drift term by a directional difference of ḣ, as for the pair rows
-              const geometry::Capsule& ce = world_eps[static_cast<std::size_t>(sp.body_b)];
+              const geometry::Capsule& ce = cap_eps;
               geometry::DistanceResult re;
               if (sp.kind == RowKind::kObstacle) {
                 re = geometry::distance(env.obstacles[static_cast<std::size_t>(sp.body_a)], ce);

@@ -333,3 +333,69 @@ TEST(Fallback, BrakesWithinLimitsAndIsReported) {
 }
 
 }  // namespace
+
+namespace {
+
+// Non-smooth distances must not make the filter chatter: the UR5e gripper is pushed down onto the
+// laptop while its target sweeps across it, so the witness features on the box switch from the
+// top face over an edge to a side face (and between the gripper's capsules). The filtered torque
+// changes smoothly: no zig-zag of the command and a bounded command rate.
+TEST(Filter, NoChatterWhileWitnessFeaturesSwitch) {
+  using namespace semsafe;
+  FilterSettings s;
+  CellFilter f(cell(), FilterLevel::kTorque, s, semsafe::testing::cell_environment());
+  semsafe::testing::Plant plant(cell(), FilterLevel::kTorque, s.period_s);
+  plant.q = home(f);
+  plant.qd = Eigen::VectorXd::Zero(f.dof());
+  Nominal nom;
+  nom.targets.resize(2);
+  Mat3 down;  // gripper pointing down
+  down << 1, 0, 0, 0, -1, 0, 0, 0, -1;
+  Eigen::VectorXd cmd(f.dof()), prev(f.dof()), prev2(f.dof());
+  int zigzag = 0, active_steps = 0, sem_switches = 0;
+  double max_rate = 0.0;  // max |ΔΓ| per step over the UR5e joints, relative to τ_max
+  std::string last_witness;
+  double min_env = 1e9;
+  const int steps = 2000;
+  for (int k = 0; k < steps; ++k) {
+    const double t = k * s.period_s;
+    // the target slides along x across the laptop (x from 0.3 to 0.8 m), 2 cm below its top
+    nom.targets[0] = {true, Vec3(0.3 + 0.5 * std::min(1.0, t / 3.0), 0.35, 0.01), down, Vec3::Zero(), Vec3::Zero()};
+    ASSERT_EQ(f.step(plant.q, plant.qd, nom, cmd), StepStatus::kOk);
+    const auto& d = f.diagnostics();
+    if (d.h_min[2] < min_env && std::getenv("SEMSAFE_DEBUG_CHATTER")) {
+      for (int r = 0; r < d.rows; ++r)
+        if (f.rows().h[r] == d.h_min[2]) std::printf("step %d min h_env %.3e at %s (outcome %d)\n", k, d.h_min[2], f.row_name(r).c_str(), int(d.outcome));
+    }
+    min_env = std::min(min_env, d.h_min[2]);
+    // track which laptop row is the closest one (the witness feature owner)
+    int best = -1;
+    for (int r = 0; r < d.rows; ++r)
+      if (f.row_name(r).find("laptop") != std::string::npos && (best < 0 || f.rows().h[r] < f.rows().h[best])) best = r;
+    if (best >= 0 && f.rows().h[best] < 0.01) {
+      ++active_steps;
+      if (f.row_name(best) != last_witness) ++sem_switches;
+      last_witness = f.row_name(best);
+    }
+    if (k >= 2) {
+      for (int j = 0; j < 6; ++j) {
+        const double tmax = cell().robots[0].model.link(j).limits.torque_max;
+        const double d1 = (cmd[j] - prev[j]) / tmax, d0 = (prev[j] - prev2[j]) / tmax;
+        max_rate = std::max(max_rate, std::abs(d1));
+        if (d1 * d0 < 0.0 && std::abs(d1) > 0.02 && std::abs(d0) > 0.02) ++zigzag;
+      }
+    }
+    prev2 = prev;
+    prev = cmd;
+    plant.step(cmd);
+  }
+  std::printf("[chatter] %d steps in contact range, %d switches of the closest laptop row, max |ΔΓ|/τmax per step %.4f, "
+              "zig-zags %d of %d samples, min h_env %.2e m\n", active_steps, sem_switches, max_rate, zigzag, 6 * steps, min_env);
+  EXPECT_GT(active_steps, 200);  // the gripper really rode along the laptop
+  EXPECT_GT(sem_switches, 5);    // and the closest feature really switched
+  EXPECT_EQ(zigzag, 0);          // chatter would show as sign reversals of ΔΓ
+  EXPECT_LT(max_rate, 0.05);
+  EXPECT_GE(min_env, -1e-6);
+}
+
+}  // namespace
