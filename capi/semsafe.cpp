@@ -1,13 +1,379 @@
-// Implementation of the C ABI declared in semsafe.h. No C++ exception crosses this boundary.
+// Implementation of the C ABI declared in semsafe.h.
+//
+// Rules kept here: every entry point catches everything (no C++ exception crosses the ABI);
+// set-up functions may allocate; the [rt] functions (step, simulator calls, getters) only touch
+// storage sized at creation, and format their error messages with snprintf into fixed buffers.
+#include "semsafe/version.hpp"
+
+// The project version as CMake configured it; the header's macros must agree (checked below).
+namespace {
+constexpr unsigned kProjectVersionNumber = SEMSAFE_VERSION_NUMBER;
+constexpr const char* kProjectVersionString = SEMSAFE_VERSION_STRING;
+}  // namespace
+#undef SEMSAFE_VERSION_MAJOR
+#undef SEMSAFE_VERSION_MINOR
+#undef SEMSAFE_VERSION_PATCH
+#undef SEMSAFE_VERSION_NUMBER
+#undef SEMSAFE_VERSION_STRING
+
 #include "semsafe.h"
 
-#include "semsafe/version.hpp"
+#include <Eigen/Geometry>
+#include <cmath>
+#include <cstdarg>
+#include <cstdio>
+#include <cstring>
+#include <exception>
+#include <limits>
+#include <new>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "semsafe/error.hpp"
+#include "semsafe/filter.hpp"
+#include "semsafe/geometry.hpp"
+#include "semsafe/model.hpp"
+#include "semsafe/sim.hpp"
+
+static_assert(kProjectVersionNumber == SEMSAFE_VERSION_NUMBER,
+              "capi/semsafe.h SEMSAFE_VERSION_* macros differ from the CMake project version");
+
+namespace {
+
+constexpr std::size_t kErrorCapacity = 512;
+
+// Oldest known layouts (struct_size values accepted). These are the sizes of the first released
+// layouts and never change; a later version appends fields and reads them only when
+// struct_size says they are present.
+constexpr uint32_t kUrdfOptionsV1 = sizeof(semsafe_urdf_options_t);
+constexpr uint32_t kFilterSettingsV1 = sizeof(semsafe_filter_settings_t);
+constexpr uint32_t kEnvironmentV1 = sizeof(semsafe_environment_t);
+constexpr uint32_t kNominalV1 = sizeof(semsafe_nominal_t);
+constexpr uint32_t kDiagnosticsV1 = sizeof(semsafe_diagnostics_t);
+constexpr uint32_t kSimSettingsV1 = sizeof(semsafe_sim_settings_t);
+
+void vformat(char* buf, std::size_t cap, const char* fmt, va_list ap) noexcept {
+  if (buf == nullptr || cap == 0) return;
+  const int r = std::vsnprintf(buf, cap, fmt, ap);
+  if (r < 0) buf[0] = '\0';
+}
+
+void format(char* buf, std::size_t cap, const char* fmt, ...) noexcept __attribute__((format(printf, 3, 4)));
+void format(char* buf, std::size_t cap, const char* fmt, ...) noexcept {
+  va_list ap;
+  va_start(ap, fmt);
+  vformat(buf, cap, fmt, ap);
+  va_end(ap);
+}
+
+// Carries a status and message out of a set-up helper (caught in the entry point).
+struct CapiError {
+  semsafe_status_t status;
+  std::string message;
+};
+
+semsafe_status_t status_of(semsafe::ErrorCode c) noexcept {
+  switch (c) {
+    case semsafe::ErrorCode::kInvalidArgument: return SEMSAFE_ERR_INVALID_ARGUMENT;
+    case semsafe::ErrorCode::kSizeMismatch: return SEMSAFE_ERR_SIZE_MISMATCH;
+    case semsafe::ErrorCode::kNotFinite: return SEMSAFE_ERR_NOT_FINITE;
+    case semsafe::ErrorCode::kParse: return SEMSAFE_ERR_PARSE;
+    case semsafe::ErrorCode::kIo: return SEMSAFE_ERR_IO;
+    case semsafe::ErrorCode::kCapacity: return SEMSAFE_ERR_CAPACITY;
+  }
+  return SEMSAFE_ERR_INTERNAL;
+}
+
+// Runs a set-up body, translating every exception into (status, message). The message goes to
+// `buf` (a handle's last-error buffer or a caller buffer); `buf2` receives a copy when non-NULL.
+template <class F>
+semsafe_status_t guarded(char* buf, std::size_t cap, char* buf2, std::size_t cap2, F&& body) noexcept {
+  semsafe_status_t st = SEMSAFE_OK;
+  auto put = [&](const char* msg) noexcept {
+    format(buf, cap, "%s", msg);
+    format(buf2, cap2, "%s", msg);
+  };
+  try {
+    body();
+    put("");
+    return SEMSAFE_OK;
+  } catch (const CapiError& e) {
+    st = e.status;
+    put(e.message.c_str());
+  } catch (const semsafe::Error& e) {
+    st = status_of(e.code());
+    put(e.what());
+  } catch (const std::bad_alloc&) {
+    st = SEMSAFE_ERR_OUT_OF_MEMORY;
+    put("out of memory");
+  } catch (const std::exception& e) {
+    st = SEMSAFE_ERR_INTERNAL;
+    put(e.what());
+  } catch (...) {
+    st = SEMSAFE_ERR_INTERNAL;
+    put("unknown C++ exception");
+  }
+  return st;
+}
+
+[[noreturn]] void fail(semsafe_status_t st, std::string msg) { throw CapiError{st, std::move(msg)}; }
+
+bool finite3(const double* v) { return std::isfinite(v[0]) && std::isfinite(v[1]) && std::isfinite(v[2]); }
+
+std::string c_str_or(const char* s, const std::string& fallback) { return (s != nullptr && *s != '\0') ? std::string(s) : fallback; }
+
+}  // namespace
+
+// --- handle types ------------------------------------------------------------------------------
+
+struct semsafe_model_t {
+  semsafe::Model model;
+};
+
+struct semsafe_cell_t {
+  semsafe::Cell cell;
+};
+
+struct semsafe_filter_t {
+  semsafe::CellFilter filter;
+  std::size_t n = 0, arms = 0;
+  std::size_t max_obstacles = 0, max_moving = 0;
+  std::vector<std::size_t> offset, dof;
+  std::vector<double> qmin, qmax;
+  semsafe::Nominal nom_posture;  // posture given (posture sized n)
+  semsafe::Nominal nom_free;     // posture empty (= the first q seen)
+  Eigen::VectorXd last_cmd;      // previous safe command (zeros before the first accepted step)
+  semsafe_status_t last_status = SEMSAFE_ERR_WRONG_STATE;  // no step yet
+  uint64_t steps = 0, rejected = 0;
+  char last_error[kErrorCapacity] = {0};
+
+  explicit semsafe_filter_t(semsafe::CellFilter f) : filter(std::move(f)) {
+    const semsafe::Cell& c = filter.cell();
+    n = static_cast<std::size_t>(filter.dof());
+    arms = c.robots.size();
+    for (std::size_t a = 0; a < arms; ++a) {
+      offset.push_back(static_cast<std::size_t>(filter.arm_offset(static_cast<int>(a))));
+      const semsafe::Model& m = c.robots[a].model;
+      dof.push_back(static_cast<std::size_t>(m.dof()));
+      for (int j = 0; j < m.dof(); ++j) {
+        qmin.push_back(m.link(j).limits.position_min);
+        qmax.push_back(m.link(j).limits.position_max);
+      }
+    }
+    for (semsafe::Nominal* nm : {&nom_posture, &nom_free}) {
+      nm->targets.assign(arms, semsafe::TaskTarget{});
+      nm->joint_command = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(n));
+    }
+    nom_posture.posture = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(n));
+    last_cmd = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(n));
+  }
+
+  // Rejects a step: previous safe command out, message, counters. [rt]
+  semsafe_status_t reject(semsafe_status_t st, double* cmd, std::size_t n_out, const char* fmt, ...) noexcept
+      __attribute__((format(printf, 5, 6))) {
+    if (cmd != nullptr && n_out == n)
+      for (std::size_t i = 0; i < n; ++i) cmd[i] = last_cmd[static_cast<Eigen::Index>(i)];
+    va_list ap;
+    va_start(ap, fmt);
+    char tmp[kErrorCapacity - 32];
+    vformat(tmp, sizeof tmp, fmt, ap);
+    va_end(ap);
+    format(last_error, sizeof last_error, "semsafe_filter_step: %s", tmp);
+    last_status = st;
+    ++rejected;
+    return st;
+  }
+};
+
+struct semsafe_sim_t {
+  semsafe::sim::CellSimulator sim;
+  std::size_t n = 0;
+  std::vector<std::size_t> offset, dof;
+  std::vector<double> qmin, qmax;
+  char last_error[kErrorCapacity] = {0};
+
+  explicit semsafe_sim_t(semsafe::sim::CellSimulator s) : sim(std::move(s)) {
+    for (int a = 0; a < sim.arm_count(); ++a) {
+      offset.push_back(n);
+      dof.push_back(static_cast<std::size_t>(sim.dof(a)));
+      n += static_cast<std::size_t>(sim.dof(a));
+      const semsafe::Model& m = sim.model(a);
+      for (int j = 0; j < m.dof(); ++j) {
+        qmin.push_back(m.link(j).limits.position_min);
+        qmax.push_back(m.link(j).limits.position_max);
+      }
+    }
+  }
+  semsafe_status_t error(semsafe_status_t st, const char* fmt, ...) noexcept __attribute__((format(printf, 3, 4))) {
+    va_list ap;
+    va_start(ap, fmt);
+    vformat(last_error, sizeof last_error, fmt, ap);
+    va_end(ap);
+    return st;
+  }
+  semsafe_status_t ok() noexcept {
+    last_error[0] = '\0';
+    return SEMSAFE_OK;
+  }
+};
+
+namespace {
+
+semsafe::FilterSettings convert(const semsafe_filter_settings_t& in) {
+  if (in.struct_size < kFilterSettingsV1)
+    fail(SEMSAFE_ERR_INVALID_ARGUMENT, "settings.struct_size " + std::to_string(in.struct_size) +
+                                           " is smaller than the oldest layout (" + std::to_string(kFilterSettingsV1) +
+                                           "); fill it with semsafe_filter_settings_default()");
+  const double reals[] = {in.period_s, in.margin_self_m, in.margin_env_m, in.soft_rho, in.soft_activation,
+                          in.w_translation, in.w_rotation, in.w_joint, in.regularization, in.kp_task,
+                          in.kd_task, in.kp_vel_task, in.kp_joint, in.kd_joint, in.max_task_speed};
+  const char* names[] = {"period_s", "margin_self_m", "margin_env_m", "soft_rho", "soft_activation",
+                         "w_translation", "w_rotation", "w_joint", "regularization", "kp_task",
+                         "kd_task", "kp_vel_task", "kp_joint", "kd_joint", "max_task_speed"};
+  for (std::size_t i = 0; i < sizeof reals / sizeof reals[0]; ++i) {
+    if (!std::isfinite(reals[i])) fail(SEMSAFE_ERR_NOT_FINITE, std::string("settings.") + names[i] + " is not finite");
+    if (reals[i] < 0.0) fail(SEMSAFE_ERR_INVALID_ARGUMENT, std::string("settings.") + names[i] + " is negative");
+  }
+  if (in.period_s <= 0.0) fail(SEMSAFE_ERR_INVALID_ARGUMENT, "settings.period_s must be > 0");
+  if (in.soft_rho <= 0.0) fail(SEMSAFE_ERR_INVALID_ARGUMENT, "settings.soft_rho must be > 0");
+  if (in.max_task_speed <= 0.0) fail(SEMSAFE_ERR_INVALID_ARGUMENT, "settings.max_task_speed must be > 0");
+  if (in.max_rows <= 0) fail(SEMSAFE_ERR_INVALID_ARGUMENT, "settings.max_rows must be > 0");
+  if (in.qp_max_iterations <= 0) fail(SEMSAFE_ERR_INVALID_ARGUMENT, "settings.qp_max_iterations must be > 0");
+  if (in.max_obstacles < 0 || in.max_moving_obstacles < 0)
+    fail(SEMSAFE_ERR_INVALID_ARGUMENT, "settings.max_obstacles / max_moving_obstacles must be >= 0");
+  if (in.within_arm_min_separation < 1)
+    fail(SEMSAFE_ERR_INVALID_ARGUMENT, "settings.within_arm_min_separation must be >= 1");
+  semsafe::FilterSettings s;
+  s.period_s = in.period_s;
+  s.margin_self_m = in.margin_self_m;
+  s.margin_env_m = in.margin_env_m;
+  s.within_arm_min_separation = in.within_arm_min_separation;
+  for (int c = 0; c < SEMSAFE_CATEGORY_COUNT; ++c) {
+    const semsafe_class_k_t& k = in.class_k[c];
+    if (!std::isfinite(k.gamma) || !std::isfinite(k.gamma1) || !std::isfinite(k.gamma2))
+      fail(SEMSAFE_ERR_NOT_FINITE, "settings.class_k[" + std::to_string(c) + "] is not finite");
+    if (k.gamma < 0 || k.gamma1 < 0 || k.gamma2 < 0)
+      fail(SEMSAFE_ERR_INVALID_ARGUMENT, "settings.class_k[" + std::to_string(c) + "] has a negative gain");
+    s.class_k[static_cast<std::size_t>(c)] = semsafe::ClassK{k.gamma, k.gamma1, k.gamma2};
+  }
+  s.soft_rho = in.soft_rho;
+  s.soft_activation = in.soft_activation;
+  s.w_translation = in.w_translation;
+  s.w_rotation = in.w_rotation;
+  s.w_joint = in.w_joint;
+  s.regularization = in.regularization;
+  s.kp_task = in.kp_task;
+  s.kd_task = in.kd_task;
+  s.kp_vel_task = in.kp_vel_task;
+  s.kp_joint = in.kp_joint;
+  s.kd_joint = in.kd_joint;
+  s.max_task_speed = in.max_task_speed;
+  s.max_rows = in.max_rows;
+  s.qp_max_iterations = in.qp_max_iterations;
+  s.sampled_data_correction = in.sampled_data_correction != 0;
+  return s;
+}
+
+semsafe::Environment convert(const semsafe_environment_t& in, std::size_t max_obstacles, std::size_t max_moving) {
+  if (in.struct_size < kEnvironmentV1)
+    fail(SEMSAFE_ERR_INVALID_ARGUMENT, "environment.struct_size " + std::to_string(in.struct_size) +
+                                           " is smaller than the oldest layout (" + std::to_string(kEnvironmentV1) +
+                                           "); fill it with semsafe_environment_default()");
+  semsafe::Environment env;
+  env.table = in.table != 0;
+  env.workspace_enabled = in.workspace_enabled != 0;
+  if (!finite3(in.workspace_min) || !finite3(in.workspace_max))
+    fail(SEMSAFE_ERR_NOT_FINITE, "environment.workspace_min/max is not finite");
+  for (int i = 0; i < 3; ++i)
+    if (in.workspace_min[i] >= in.workspace_max[i])
+      fail(SEMSAFE_ERR_INVALID_ARGUMENT, "environment.workspace_min[" + std::to_string(i) + "] >= workspace_max");
+  env.workspace_min = semsafe::Vec3(in.workspace_min[0], in.workspace_min[1], in.workspace_min[2]);
+  env.workspace_max = semsafe::Vec3(in.workspace_max[0], in.workspace_max[1], in.workspace_max[2]);
+  if (in.obstacle_count > max_obstacles)
+    fail(SEMSAFE_ERR_CAPACITY, std::to_string(in.obstacle_count) + " obstacles exceed settings.max_obstacles = " +
+                                   std::to_string(max_obstacles));
+  if (in.moving_count > max_moving)
+    fail(SEMSAFE_ERR_CAPACITY, std::to_string(in.moving_count) + " moving spheres exceed settings.max_moving_obstacles = " +
+                                   std::to_string(max_moving));
+  if (in.obstacle_count > 0 && in.obstacles == nullptr) fail(SEMSAFE_ERR_NULL_ARGUMENT, "environment.obstacles is NULL");
+  if (in.moving_count > 0 && in.moving == nullptr) fail(SEMSAFE_ERR_NULL_ARGUMENT, "environment.moving is NULL");
+  for (std::size_t i = 0; i < in.obstacle_count; ++i) {
+    const semsafe_obstacle_t& o = in.obstacles[i];
+    const std::string name = c_str_or(o.name, "obstacle" + std::to_string(i));
+    const std::string where = "environment.obstacles[" + std::to_string(i) + "] ('" + name + "')";
+    if (o.vertices == nullptr) fail(SEMSAFE_ERR_NULL_ARGUMENT, where + ".vertices is NULL");
+    if (o.vertex_count < 4) fail(SEMSAFE_ERR_INVALID_ARGUMENT, where + " needs at least 4 vertices");
+    std::vector<semsafe::Vec3> pts(o.vertex_count);
+    for (std::size_t v = 0; v < o.vertex_count; ++v) {
+      if (!finite3(o.vertices + 3 * v)) fail(SEMSAFE_ERR_NOT_FINITE, where + " vertex " + std::to_string(v) + " is not finite");
+      pts[v] = semsafe::Vec3(o.vertices[3 * v], o.vertices[3 * v + 1], o.vertices[3 * v + 2]);
+    }
+    try {
+      env.obstacles.push_back(semsafe::geometry::ConvexPolytope::from_vertices(pts));
+    } catch (const semsafe::Error& e) {
+      fail(status_of(e.code()), where + ": " + e.what());
+    }
+    env.obstacle_names.push_back(name);
+  }
+  for (std::size_t i = 0; i < in.moving_count; ++i) {
+    const semsafe_moving_sphere_t& m = in.moving[i];
+    const std::string name = c_str_or(m.name, "moving" + std::to_string(i));
+    const std::string where = "environment.moving[" + std::to_string(i) + "] ('" + name + "')";
+    if (!finite3(m.center) || !finite3(m.velocity) || !std::isfinite(m.radius)) fail(SEMSAFE_ERR_NOT_FINITE, where + " is not finite");
+    if (m.radius <= 0.0) fail(SEMSAFE_ERR_INVALID_ARGUMENT, where + ".radius must be > 0");
+    semsafe::MovingObstacle mo;
+    mo.sphere.center = semsafe::Vec3(m.center[0], m.center[1], m.center[2]);
+    mo.sphere.radius = m.radius;
+    mo.velocity = semsafe::Vec3(m.velocity[0], m.velocity[1], m.velocity[2]);
+    mo.name = name;
+    env.moving.push_back(std::move(mo));
+  }
+  return env;
+}
+
+semsafe::UrdfOptions convert(const semsafe_urdf_options_t* in) {
+  semsafe::UrdfOptions o;
+  if (in == nullptr) return o;
+  if (in->struct_size < kUrdfOptionsV1)
+    fail(SEMSAFE_ERR_INVALID_ARGUMENT, "urdf options.struct_size " + std::to_string(in->struct_size) +
+                                           " is smaller than the oldest layout (" + std::to_string(kUrdfOptionsV1) + ")");
+  if (!std::isfinite(in->acceleration_limit) || !std::isfinite(in->armature))
+    fail(SEMSAFE_ERR_NOT_FINITE, "urdf options: acceleration_limit/armature is not finite");
+  if (in->acceleration_limit <= 0.0) fail(SEMSAFE_ERR_INVALID_ARGUMENT, "urdf options: acceleration_limit must be > 0");
+  if (in->armature < 0.0) fail(SEMSAFE_ERR_INVALID_ARGUMENT, "urdf options: armature must be >= 0");
+  o.acceleration_limit = in->acceleration_limit;
+  o.armature = in->armature;
+  if (in->base_link != nullptr) o.base_link = in->base_link;
+  return o;
+}
+
+template <class F>
+semsafe_status_t load_model(semsafe_model_t** out, char* err, std::size_t err_len, F&& make) noexcept {
+  if (out != nullptr) *out = nullptr;
+  return guarded(err, err_len, nullptr, 0, [&] {
+    if (out == nullptr) fail(SEMSAFE_ERR_NULL_ARGUMENT, "out is NULL");
+    *out = new semsafe_model_t{make()};
+  });
+}
+
+bool rotation_ok(const Eigen::Matrix3d& R) {
+  return ((R.transpose() * R - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff() <= 1e-6) &&
+         std::abs(R.determinant() - 1.0) <= 1e-6;
+}
+
+}  // namespace
 
 extern "C" {
 
-uint32_t semsafe_version(void) { return SEMSAFE_VERSION_NUMBER; }
-const char* semsafe_version_string(void) { return SEMSAFE_VERSION_STRING; }
+// --- version, status ---------------------------------------------------------------------------
+
+uint32_t semsafe_version(void) { return kProjectVersionNumber; }
+const char* semsafe_version_string(void) { return kProjectVersionString; }
 uint32_t semsafe_abi_version(void) { return SEMSAFE_ABI_VERSION; }
+uint32_t semsafe_capabilities(void) {
+  return SEMSAFE_CAP_VELOCITY_FILTER | SEMSAFE_CAP_TORQUE_FILTER | SEMSAFE_CAP_URDF | SEMSAFE_CAP_SIMULATOR;
+}
 
 const char* semsafe_status_string(semsafe_status_t status) {
   switch (status) {
@@ -20,8 +386,567 @@ const char* semsafe_status_string(semsafe_status_t status) {
     case SEMSAFE_ERR_IO: return "SEMSAFE_ERR_IO: a file could not be read or written";
     case SEMSAFE_ERR_CAPACITY: return "SEMSAFE_ERR_CAPACITY: a capacity declared at set-up was exceeded";
     case SEMSAFE_ERR_INTERNAL: return "SEMSAFE_ERR_INTERNAL: internal error (please report)";
+    case SEMSAFE_ERR_OUT_OF_MEMORY: return "SEMSAFE_ERR_OUT_OF_MEMORY: memory allocation failed";
+    case SEMSAFE_ERR_WRONG_STATE: return "SEMSAFE_ERR_WRONG_STATE: the call is not valid in the object's current state";
   }
   return "SEMSAFE_ERR_UNKNOWN: unknown status code";
+}
+
+const char* semsafe_category_name(semsafe_category_t category) {
+  switch (category) {
+    case SEMSAFE_CATEGORY_LIMIT: return "C_lim";
+    case SEMSAFE_CATEGORY_SELF: return "C_self";
+    case SEMSAFE_CATEGORY_ENVIRONMENT: return "C_env";
+    case SEMSAFE_CATEGORY_SEMANTIC: return "C_sem";
+  }
+  return "unknown";
+}
+
+// --- models --------------------------------------------------------------------------------------
+
+void semsafe_urdf_options_default(semsafe_urdf_options_t* o) {
+  if (o == nullptr) return;
+  const semsafe::UrdfOptions d;
+  *o = semsafe_urdf_options_t{};
+  o->struct_size = sizeof(semsafe_urdf_options_t);
+  o->acceleration_limit = d.acceleration_limit;
+  o->armature = d.armature;
+  o->base_link = nullptr;
+}
+
+semsafe_status_t semsafe_model_load_json_file(const char* path, semsafe_model_t** out, char* err, size_t err_len) {
+  return load_model(out, err, err_len, [&] {
+    if (path == nullptr) fail(SEMSAFE_ERR_NULL_ARGUMENT, "path is NULL");
+    return semsafe::Model::from_json_file(path);
+  });
+}
+
+semsafe_status_t semsafe_model_load_urdf_file(const char* path, const semsafe_urdf_options_t* options,
+                                              semsafe_model_t** out, char* err, size_t err_len) {
+  return load_model(out, err, err_len, [&] {
+    if (path == nullptr) fail(SEMSAFE_ERR_NULL_ARGUMENT, "path is NULL");
+    const semsafe::UrdfOptions o = convert(options);
+    // URDF parsing of a missing file would otherwise read as a parse error: say it is I/O.
+    if (std::FILE* fp = std::fopen(path, "rb")) std::fclose(fp);
+    else fail(SEMSAFE_ERR_IO, std::string("cannot open '") + path + "'");
+    return semsafe::Model::from_urdf_file(path, o);
+  });
+}
+
+semsafe_status_t semsafe_model_load_urdf_string(const char* xml, const semsafe_urdf_options_t* options,
+                                                semsafe_model_t** out, char* err, size_t err_len) {
+  return load_model(out, err, err_len, [&] {
+    if (xml == nullptr) fail(SEMSAFE_ERR_NULL_ARGUMENT, "xml is NULL");
+    const semsafe::UrdfOptions o = convert(options);
+    return semsafe::Model::from_urdf_string(xml, o);
+  });
+}
+
+void semsafe_model_destroy(semsafe_model_t* model) { delete model; }
+
+semsafe_status_t semsafe_model_dof(const semsafe_model_t* model, size_t* dof) {
+  if (model == nullptr || dof == nullptr) return SEMSAFE_ERR_NULL_ARGUMENT;
+  *dof = static_cast<size_t>(model->model.dof());
+  return SEMSAFE_OK;
+}
+
+const char* semsafe_model_name(const semsafe_model_t* model) { return model == nullptr ? "" : model->model.name().c_str(); }
+
+// --- cells ---------------------------------------------------------------------------------------
+
+semsafe_status_t semsafe_cell_load_file(const char* path, semsafe_cell_t** out, char* err, size_t err_len) {
+  if (out != nullptr) *out = nullptr;
+  return guarded(err, err_len, nullptr, 0, [&] {
+    if (path == nullptr) fail(SEMSAFE_ERR_NULL_ARGUMENT, "path is NULL");
+    if (out == nullptr) fail(SEMSAFE_ERR_NULL_ARGUMENT, "out is NULL");
+    *out = new semsafe_cell_t{semsafe::Cell::from_json_file(path)};
+  });
+}
+
+semsafe_status_t semsafe_cell_from_model(const semsafe_model_t* model, double table_height, semsafe_cell_t** out,
+                                         char* err, size_t err_len) {
+  if (out != nullptr) *out = nullptr;
+  return guarded(err, err_len, nullptr, 0, [&] {
+    if (model == nullptr) fail(SEMSAFE_ERR_NULL_ARGUMENT, "model is NULL");
+    if (out == nullptr) fail(SEMSAFE_ERR_NULL_ARGUMENT, "out is NULL");
+    if (!std::isfinite(table_height)) fail(SEMSAFE_ERR_NOT_FINITE, "table_height is not finite");
+    semsafe::Cell c;
+    c.name = model->model.name();
+    c.table_height = table_height;
+    c.robots.push_back(semsafe::CellRobot{model->model.name(), "single", model->model, ""});
+    *out = new semsafe_cell_t{std::move(c)};
+  });
+}
+
+void semsafe_cell_destroy(semsafe_cell_t* cell) { delete cell; }
+
+semsafe_status_t semsafe_cell_dof(const semsafe_cell_t* cell, size_t* dof) {
+  if (cell == nullptr || dof == nullptr) return SEMSAFE_ERR_NULL_ARGUMENT;
+  *dof = static_cast<size_t>(cell->cell.total_dof());
+  return SEMSAFE_OK;
+}
+
+semsafe_status_t semsafe_cell_arm_count(const semsafe_cell_t* cell, size_t* arms) {
+  if (cell == nullptr || arms == nullptr) return SEMSAFE_ERR_NULL_ARGUMENT;
+  *arms = cell->cell.robots.size();
+  return SEMSAFE_OK;
+}
+
+semsafe_status_t semsafe_cell_arm_info(const semsafe_cell_t* cell, size_t arm, size_t* dof, size_t* offset) {
+  if (cell == nullptr) return SEMSAFE_ERR_NULL_ARGUMENT;
+  if (arm >= cell->cell.robots.size()) return SEMSAFE_ERR_INVALID_ARGUMENT;
+  size_t o = 0;
+  for (size_t a = 0; a < arm; ++a) o += static_cast<size_t>(cell->cell.robots[a].model.dof());
+  if (dof != nullptr) *dof = static_cast<size_t>(cell->cell.robots[arm].model.dof());
+  if (offset != nullptr) *offset = o;
+  return SEMSAFE_OK;
+}
+
+const char* semsafe_cell_arm_name(const semsafe_cell_t* cell, size_t arm) {
+  if (cell == nullptr || arm >= cell->cell.robots.size()) return nullptr;
+  return cell->cell.robots[arm].name.c_str();
+}
+
+semsafe_status_t semsafe_cell_joint_limits(const semsafe_cell_t* cell, double* position_min, double* position_max,
+                                           double* velocity_max, double* torque_max, size_t n) {
+  if (cell == nullptr) return SEMSAFE_ERR_NULL_ARGUMENT;
+  if (n != static_cast<size_t>(cell->cell.total_dof())) return SEMSAFE_ERR_SIZE_MISMATCH;
+  size_t i = 0;
+  for (const semsafe::CellRobot& r : cell->cell.robots)
+    for (int j = 0; j < r.model.dof(); ++j, ++i) {
+      const semsafe::JointLimits& l = r.model.link(j).limits;
+      if (position_min != nullptr) position_min[i] = l.position_min;
+      if (position_max != nullptr) position_max[i] = l.position_max;
+      if (velocity_max != nullptr) velocity_max[i] = l.velocity_max;
+      if (torque_max != nullptr) torque_max[i] = l.torque_max;
+    }
+  return SEMSAFE_OK;
+}
+
+// --- filters -------------------------------------------------------------------------------------
+
+void semsafe_filter_settings_default(semsafe_filter_settings_t* out) {
+  if (out == nullptr) return;
+  const semsafe::FilterSettings s;
+  *out = semsafe_filter_settings_t{};
+  out->struct_size = sizeof(semsafe_filter_settings_t);
+  out->period_s = s.period_s;
+  out->margin_self_m = s.margin_self_m;
+  out->margin_env_m = s.margin_env_m;
+  out->within_arm_min_separation = s.within_arm_min_separation;
+  for (int c = 0; c < SEMSAFE_CATEGORY_COUNT; ++c) {
+    const semsafe::ClassK& k = s.class_k[static_cast<std::size_t>(c)];
+    out->class_k[c] = semsafe_class_k_t{k.gamma, k.gamma1, k.gamma2};
+  }
+  out->soft_rho = s.soft_rho;
+  out->soft_activation = s.soft_activation;
+  out->w_translation = s.w_translation;
+  out->w_rotation = s.w_rotation;
+  out->w_joint = s.w_joint;
+  out->regularization = s.regularization;
+  out->kp_task = s.kp_task;
+  out->kd_task = s.kd_task;
+  out->kp_vel_task = s.kp_vel_task;
+  out->kp_joint = s.kp_joint;
+  out->kd_joint = s.kd_joint;
+  out->max_task_speed = s.max_task_speed;
+  out->qp_max_iterations = s.qp_max_iterations;
+  out->sampled_data_correction = s.sampled_data_correction ? 1 : 0;
+  out->max_rows = s.max_rows;
+  out->max_obstacles = 32;
+  out->max_moving_obstacles = 16;
+}
+
+void semsafe_environment_default(semsafe_environment_t* env) {
+  if (env == nullptr) return;
+  const semsafe::Environment d;
+  *env = semsafe_environment_t{};
+  env->struct_size = sizeof(semsafe_environment_t);
+  env->table = d.table ? 1 : 0;
+  env->workspace_enabled = d.workspace_enabled ? 1 : 0;
+  for (int i = 0; i < 3; ++i) {
+    env->workspace_min[i] = d.workspace_min[i];
+    env->workspace_max[i] = d.workspace_max[i];
+  }
+}
+
+semsafe_status_t semsafe_filter_create(const semsafe_cell_t* cell, semsafe_filter_level_t level,
+                                       const semsafe_filter_settings_t* settings, const semsafe_environment_t* env,
+                                       semsafe_filter_t** out, char* err, size_t err_len) {
+  if (out != nullptr) *out = nullptr;
+  return guarded(err, err_len, nullptr, 0, [&] {
+    if (cell == nullptr) fail(SEMSAFE_ERR_NULL_ARGUMENT, "cell is NULL");
+    if (out == nullptr) fail(SEMSAFE_ERR_NULL_ARGUMENT, "out is NULL");
+    if (level != SEMSAFE_LEVEL_VELOCITY && level != SEMSAFE_LEVEL_TORQUE)
+      fail(SEMSAFE_ERR_INVALID_ARGUMENT, "level " + std::to_string(static_cast<int>(level)) + " is not a semsafe_filter_level_t");
+    semsafe_filter_settings_t cs;
+    semsafe_filter_settings_default(&cs);
+    const semsafe_filter_settings_t& sin = settings != nullptr ? *settings : cs;
+    semsafe::FilterSettings s = convert(sin);
+    semsafe_environment_t ce;
+    semsafe_environment_default(&ce);
+    const std::size_t max_obs = static_cast<std::size_t>(sin.max_obstacles);
+    const std::size_t max_mov = static_cast<std::size_t>(sin.max_moving_obstacles);
+    semsafe::Environment e = convert(env != nullptr ? *env : ce, max_obs, max_mov);
+    semsafe::CellFilter f(cell->cell,
+                          level == SEMSAFE_LEVEL_TORQUE ? semsafe::FilterLevel::kTorque : semsafe::FilterLevel::kVelocity,
+                          s, std::move(e));
+    auto* h = new semsafe_filter_t(std::move(f));
+    h->max_obstacles = max_obs;
+    h->max_moving = max_mov;
+    *out = h;
+  });
+}
+
+void semsafe_filter_destroy(semsafe_filter_t* filter) { delete filter; }
+
+semsafe_status_t semsafe_filter_set_environment(semsafe_filter_t* f, const semsafe_environment_t* env) {
+  if (f == nullptr) return SEMSAFE_ERR_NULL_ARGUMENT;
+  return guarded(f->last_error, sizeof f->last_error, nullptr, 0, [&] {
+    if (env == nullptr) fail(SEMSAFE_ERR_NULL_ARGUMENT, "semsafe_filter_set_environment: env is NULL");
+    f->filter.set_environment(convert(*env, f->max_obstacles, f->max_moving));
+  });
+}
+
+const char* semsafe_filter_last_error(const semsafe_filter_t* f) {
+  return f == nullptr ? "semsafe_filter_last_error: filter is NULL" : f->last_error;
+}
+
+semsafe_status_t semsafe_filter_dof(const semsafe_filter_t* f, size_t* dof) {
+  if (f == nullptr || dof == nullptr) return SEMSAFE_ERR_NULL_ARGUMENT;
+  *dof = f->n;
+  return SEMSAFE_OK;
+}
+
+void semsafe_nominal_default(semsafe_nominal_t* nominal) {
+  if (nominal == nullptr) return;
+  *nominal = semsafe_nominal_t{};
+  nominal->struct_size = sizeof(semsafe_nominal_t);
+  nominal->source = SEMSAFE_NOMINAL_TASK_TARGETS;
+}
+
+void semsafe_task_target_set(semsafe_task_target_t* t, const double* position, const double* rotation_row_major) {
+  if (t == nullptr) return;
+  *t = semsafe_task_target_t{};
+  t->active = 1;
+  t->rotation_kind = SEMSAFE_ROTATION_MATRIX;
+  for (int i = 0; i < 3; ++i) t->position[i] = position != nullptr ? position[i] : 0.0;
+  for (int i = 0; i < 9; ++i) t->rotation[i] = rotation_row_major != nullptr ? rotation_row_major[i] : (i % 4 == 0 ? 1.0 : 0.0);
+  t->quaternion[0] = 1.0;
+}
+
+semsafe_status_t semsafe_filter_step(semsafe_filter_t* f, const double* q, const double* qd, size_t n,
+                                     const semsafe_nominal_t* nominal, double* command_out, size_t n_out) {
+  if (f == nullptr) return SEMSAFE_ERR_NULL_ARGUMENT;
+  const size_t dof = f->n;
+  if (command_out == nullptr) return f->reject(SEMSAFE_ERR_NULL_ARGUMENT, nullptr, 0, "command_out is NULL");
+  if (n_out != dof)
+    return f->reject(SEMSAFE_ERR_SIZE_MISMATCH, command_out, n_out, "n_out = %zu, the cell has %zu joints", n_out, dof);
+  if (q == nullptr || qd == nullptr || nominal == nullptr)
+    return f->reject(SEMSAFE_ERR_NULL_ARGUMENT, command_out, n_out, "%s is NULL",
+                     q == nullptr ? "q" : qd == nullptr ? "qd" : "nominal");
+  if (nominal->struct_size < kNominalV1)
+    return f->reject(SEMSAFE_ERR_INVALID_ARGUMENT, command_out, n_out,
+                     "nominal.struct_size %u is smaller than the oldest layout (%u)", nominal->struct_size, kNominalV1);
+  if (n != dof) return f->reject(SEMSAFE_ERR_SIZE_MISMATCH, command_out, n_out, "n = %zu, the cell has %zu joints", n, dof);
+  for (size_t i = 0; i < dof; ++i) {
+    if (!std::isfinite(q[i])) return f->reject(SEMSAFE_ERR_NOT_FINITE, command_out, n_out, "q[%zu] is not finite", i);
+    if (!std::isfinite(qd[i])) return f->reject(SEMSAFE_ERR_NOT_FINITE, command_out, n_out, "qd[%zu] is not finite", i);
+    if (q[i] < f->qmin[i] - 1e-6 || q[i] > f->qmax[i] + 1e-6)
+      return f->reject(SEMSAFE_ERR_INVALID_ARGUMENT, command_out, n_out, "q[%zu] = %g rad is outside its range [%g, %g]", i,
+                       q[i], f->qmin[i], f->qmax[i]);
+  }
+  const bool has_posture = nominal->posture != nullptr;
+  if (has_posture) {
+    if (nominal->posture_size != dof)
+      return f->reject(SEMSAFE_ERR_SIZE_MISMATCH, command_out, n_out, "nominal.posture_size = %zu, the cell has %zu joints",
+                       nominal->posture_size, dof);
+    for (size_t i = 0; i < dof; ++i)
+      if (!std::isfinite(nominal->posture[i]))
+        return f->reject(SEMSAFE_ERR_NOT_FINITE, command_out, n_out, "nominal.posture[%zu] is not finite", i);
+  }
+  semsafe::Nominal& nom = has_posture ? f->nom_posture : f->nom_free;
+  if (nominal->source == SEMSAFE_NOMINAL_JOINT_COMMAND) {
+    if (nominal->joint_command == nullptr)
+      return f->reject(SEMSAFE_ERR_NULL_ARGUMENT, command_out, n_out, "nominal.joint_command is NULL");
+    if (nominal->joint_command_size != dof)
+      return f->reject(SEMSAFE_ERR_SIZE_MISMATCH, command_out, n_out, "nominal.joint_command_size = %zu, the cell has %zu joints",
+                       nominal->joint_command_size, dof);
+    for (size_t i = 0; i < dof; ++i)
+      if (!std::isfinite(nominal->joint_command[i]))
+        return f->reject(SEMSAFE_ERR_NOT_FINITE, command_out, n_out, "nominal.joint_command[%zu] is not finite", i);
+    nom.source = semsafe::Nominal::Source::kJointCommand;
+    for (size_t i = 0; i < dof; ++i) nom.joint_command[static_cast<Eigen::Index>(i)] = nominal->joint_command[i];
+  } else if (nominal->source == SEMSAFE_NOMINAL_TASK_TARGETS) {
+    if (nominal->target_count != 0 && nominal->targets == nullptr)
+      return f->reject(SEMSAFE_ERR_NULL_ARGUMENT, command_out, n_out, "nominal.targets is NULL");
+    if (nominal->target_count != 0 && nominal->target_count != f->arms)
+      return f->reject(SEMSAFE_ERR_SIZE_MISMATCH, command_out, n_out,
+                       "nominal.target_count = %zu, the cell has %zu arms (or pass 0 to hold every posture)",
+                       nominal->target_count, f->arms);
+    for (size_t a = 0; a < nominal->target_count; ++a) {
+      const semsafe_task_target_t& t = nominal->targets[a];
+      if (t.active == 0) continue;
+      if (!finite3(t.position) || !finite3(t.linear_velocity) || !finite3(t.angular_velocity))
+        return f->reject(SEMSAFE_ERR_NOT_FINITE, command_out, n_out, "nominal.targets[%zu] position/velocity is not finite", a);
+      if (t.rotation_kind == SEMSAFE_ROTATION_MATRIX) {
+        for (int i = 0; i < 9; ++i)
+          if (!std::isfinite(t.rotation[i]))
+            return f->reject(SEMSAFE_ERR_NOT_FINITE, command_out, n_out, "nominal.targets[%zu].rotation is not finite", a);
+        const Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>> R(t.rotation);
+        if (!rotation_ok(R))
+          return f->reject(SEMSAFE_ERR_INVALID_ARGUMENT, command_out, n_out,
+                           "nominal.targets[%zu].rotation is not a rotation matrix (orthonormal, det +1, row-major)", a);
+      } else if (t.rotation_kind == SEMSAFE_ROTATION_QUATERNION) {
+        const double* w = t.quaternion;
+        if (!std::isfinite(w[0]) || !finite3(w + 1))
+          return f->reject(SEMSAFE_ERR_NOT_FINITE, command_out, n_out, "nominal.targets[%zu].quaternion is not finite", a);
+        const double norm = std::sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2] + w[3] * w[3]);
+        if (!(norm > 1e-9))
+          return f->reject(SEMSAFE_ERR_INVALID_ARGUMENT, command_out, n_out, "nominal.targets[%zu].quaternion is zero", a);
+      } else {
+        return f->reject(SEMSAFE_ERR_INVALID_ARGUMENT, command_out, n_out, "nominal.targets[%zu].rotation_kind = %d is unknown", a,
+                         t.rotation_kind);
+      }
+    }
+    nom.source = semsafe::Nominal::Source::kTaskTargets;
+    for (size_t a = 0; a < f->arms; ++a) {
+      semsafe::TaskTarget& dst = nom.targets[a];
+      const semsafe_task_target_t* t = a < nominal->target_count ? &nominal->targets[a] : nullptr;
+      dst.active = t != nullptr && t->active != 0;
+      if (!dst.active) continue;
+      dst.position = semsafe::Vec3(t->position[0], t->position[1], t->position[2]);
+      dst.linear_velocity = semsafe::Vec3(t->linear_velocity[0], t->linear_velocity[1], t->linear_velocity[2]);
+      dst.angular_velocity = semsafe::Vec3(t->angular_velocity[0], t->angular_velocity[1], t->angular_velocity[2]);
+      if (t->rotation_kind == SEMSAFE_ROTATION_MATRIX) {
+        dst.rotation = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(t->rotation);
+      } else {
+        const Eigen::Quaterniond qt(t->quaternion[0], t->quaternion[1], t->quaternion[2], t->quaternion[3]);
+        dst.rotation = qt.normalized().toRotationMatrix();
+      }
+    }
+  } else {
+    return f->reject(SEMSAFE_ERR_INVALID_ARGUMENT, command_out, n_out, "nominal.source = %d is not a semsafe_nominal_source_t",
+                     nominal->source);
+  }
+  if (has_posture)
+    for (size_t i = 0; i < dof; ++i) nom.posture[static_cast<Eigen::Index>(i)] = nominal->posture[i];
+
+  const auto N = static_cast<Eigen::Index>(dof);
+  const Eigen::Map<const Eigen::VectorXd> qm(q, N), qdm(qd, N);
+  Eigen::Map<Eigen::VectorXd> cm(command_out, N);
+  const semsafe::StepStatus st = f->filter.step(qm, qdm, nom, cm);
+  if (st != semsafe::StepStatus::kOk || !cm.allFinite())
+    return f->reject(SEMSAFE_ERR_INVALID_ARGUMENT, command_out, n_out, "the filter rejected the input (status %d)",
+                     static_cast<int>(st));
+  f->last_cmd = cm;
+  f->last_status = SEMSAFE_OK;
+  f->last_error[0] = '\0';
+  ++f->steps;
+  return SEMSAFE_OK;
+}
+
+semsafe_status_t semsafe_filter_get_diagnostics(const semsafe_filter_t* f, semsafe_diagnostics_t* out) {
+  if (f == nullptr || out == nullptr) return SEMSAFE_ERR_NULL_ARGUMENT;
+  if (out->struct_size < kDiagnosticsV1) return SEMSAFE_ERR_INVALID_ARGUMENT;
+  const semsafe::Diagnostics& d = f->filter.diagnostics();
+  const uint32_t size = out->struct_size;
+  *out = semsafe_diagnostics_t{};
+  out->struct_size = size;
+  out->step_status = static_cast<int32_t>(f->last_status);
+  const bool accepted = f->last_status == SEMSAFE_OK;
+  out->outcome = accepted ? static_cast<int32_t>(d.outcome) : static_cast<int32_t>(SEMSAFE_OUTCOME_FALLBACK);
+  for (int c = 0; c < SEMSAFE_CATEGORY_COUNT; ++c)
+    out->h_min[c] = f->steps > 0 ? d.h_min[static_cast<std::size_t>(c)] : std::numeric_limits<double>::infinity();
+  out->rows = d.rows;
+  out->active_rows = d.active_rows;
+  out->slack_max = d.slack_max;
+  out->slack_sum = d.slack_sum;
+  out->qp_status = d.qp_status;
+  out->qp_iterations = d.qp_iterations;
+  out->compute_time_s = d.compute_time_s;
+  out->correction_norm = d.correction_norm;
+  out->steps = f->steps;
+  out->rejected_steps = f->rejected;
+  return SEMSAFE_OK;
+}
+
+const char* semsafe_filter_active_row_name(const semsafe_filter_t* f, size_t k) {
+  if (f == nullptr || f->steps == 0) return nullptr;
+  const semsafe::Diagnostics& d = f->filter.diagnostics();
+  if (k >= static_cast<size_t>(d.active_rows) || k >= d.active.size()) return nullptr;
+  return f->filter.row_name(d.active[k]).c_str();
+}
+
+const char* semsafe_filter_row_name(const semsafe_filter_t* f, size_t row) {
+  if (f == nullptr || f->steps == 0 || row >= static_cast<size_t>(f->filter.rows().size)) return nullptr;
+  return f->filter.row_name(static_cast<int>(row)).c_str();
+}
+
+semsafe_status_t semsafe_filter_row_info(const semsafe_filter_t* f, size_t row, semsafe_category_t* category, double* h) {
+  if (f == nullptr) return SEMSAFE_ERR_NULL_ARGUMENT;
+  if (f->steps == 0) return SEMSAFE_ERR_WRONG_STATE;
+  const semsafe::RowSet& rs = f->filter.rows();
+  if (row >= static_cast<size_t>(rs.size)) return SEMSAFE_ERR_INVALID_ARGUMENT;
+  if (category != nullptr) *category = static_cast<semsafe_category_t>(rs.category[row]);
+  if (h != nullptr) *h = rs.h[static_cast<Eigen::Index>(row)];
+  return SEMSAFE_OK;
+}
+
+semsafe_status_t semsafe_filter_nominal_command(const semsafe_filter_t* f, double* out, size_t n) {
+  if (f == nullptr || out == nullptr) return SEMSAFE_ERR_NULL_ARGUMENT;
+  if (n != f->n) return SEMSAFE_ERR_SIZE_MISMATCH;
+  if (f->steps == 0) return SEMSAFE_ERR_WRONG_STATE;
+  const Eigen::VectorXd& u = f->filter.nominal_command();
+  for (size_t i = 0; i < n; ++i) out[i] = u[static_cast<Eigen::Index>(i)];
+  return SEMSAFE_OK;
+}
+
+// --- simulator -----------------------------------------------------------------------------------
+
+void semsafe_sim_settings_default(semsafe_sim_settings_t* out) {
+  if (out == nullptr) return;
+  const semsafe::sim::SimSettings s;
+  const semsafe::sim::ArmSettings a;
+  *out = semsafe_sim_settings_t{};
+  out->struct_size = sizeof(semsafe_sim_settings_t);
+  out->control_period_s = s.control_period_s;
+  out->max_substep_s = s.max_substep_s;
+  out->integrator = s.integrator == semsafe::sim::Integrator::kRk4 ? SEMSAFE_INTEGRATOR_RK4 : SEMSAFE_INTEGRATOR_SEMI_IMPLICIT_EULER;
+  out->hard_stops = s.hard_stops ? 1 : 0;
+  out->actuation = SEMSAFE_ACTUATION_TORQUE;
+  out->velocity_bandwidth_rad_s = a.velocity_bandwidth_rad_s;
+}
+
+semsafe_status_t semsafe_sim_create(const semsafe_cell_t* cell, const semsafe_sim_settings_t* settings, semsafe_sim_t** out,
+                                    char* err, size_t err_len) {
+  if (out != nullptr) *out = nullptr;
+  return guarded(err, err_len, nullptr, 0, [&] {
+    if (cell == nullptr) fail(SEMSAFE_ERR_NULL_ARGUMENT, "cell is NULL");
+    if (out == nullptr) fail(SEMSAFE_ERR_NULL_ARGUMENT, "out is NULL");
+    semsafe_sim_settings_t d;
+    semsafe_sim_settings_default(&d);
+    const semsafe_sim_settings_t& in = settings != nullptr ? *settings : d;
+    if (in.struct_size < kSimSettingsV1)
+      fail(SEMSAFE_ERR_INVALID_ARGUMENT, "sim settings.struct_size " + std::to_string(in.struct_size) +
+                                             " is smaller than the oldest layout (" + std::to_string(kSimSettingsV1) + ")");
+    if (!std::isfinite(in.control_period_s) || !std::isfinite(in.max_substep_s) || !std::isfinite(in.velocity_bandwidth_rad_s))
+      fail(SEMSAFE_ERR_NOT_FINITE, "sim settings: a period or bandwidth is not finite");
+    if (in.control_period_s <= 0 || in.max_substep_s <= 0 || in.velocity_bandwidth_rad_s <= 0)
+      fail(SEMSAFE_ERR_INVALID_ARGUMENT, "sim settings: periods and bandwidth must be > 0");
+    if (in.integrator != SEMSAFE_INTEGRATOR_RK4 && in.integrator != SEMSAFE_INTEGRATOR_SEMI_IMPLICIT_EULER)
+      fail(SEMSAFE_ERR_INVALID_ARGUMENT, "sim settings: unknown integrator " + std::to_string(in.integrator));
+    if (in.actuation < SEMSAFE_ACTUATION_TORQUE || in.actuation > SEMSAFE_ACTUATION_POSITION)
+      fail(SEMSAFE_ERR_INVALID_ARGUMENT, "sim settings: unknown actuation " + std::to_string(in.actuation));
+    semsafe::sim::SimSettings s;
+    s.control_period_s = in.control_period_s;
+    s.max_substep_s = in.max_substep_s;
+    s.integrator = in.integrator == SEMSAFE_INTEGRATOR_RK4 ? semsafe::sim::Integrator::kRk4
+                                                           : semsafe::sim::Integrator::kSemiImplicitEuler;
+    s.hard_stops = in.hard_stops != 0;
+    semsafe::sim::ArmSettings a;
+    a.mode = in.actuation == SEMSAFE_ACTUATION_TORQUE     ? semsafe::sim::ActuationMode::kTorque
+             : in.actuation == SEMSAFE_ACTUATION_VELOCITY ? semsafe::sim::ActuationMode::kVelocity
+                                                          : semsafe::sim::ActuationMode::kPosition;
+    a.velocity_bandwidth_rad_s = in.velocity_bandwidth_rad_s;
+    std::vector<semsafe::sim::ArmSettings> arms(cell->cell.robots.size(), a);
+    *out = new semsafe_sim_t(semsafe::sim::CellSimulator(cell->cell, s, arms));
+  });
+}
+
+void semsafe_sim_destroy(semsafe_sim_t* sim) { delete sim; }
+
+const char* semsafe_sim_last_error(const semsafe_sim_t* sim) {
+  return sim == nullptr ? "semsafe_sim_last_error: sim is NULL" : sim->last_error;
+}
+
+semsafe_status_t semsafe_sim_set_state(semsafe_sim_t* s, const double* q, const double* qd, size_t n) {
+  if (s == nullptr) return SEMSAFE_ERR_NULL_ARGUMENT;
+  if (q == nullptr || qd == nullptr) return s->error(SEMSAFE_ERR_NULL_ARGUMENT, "semsafe_sim_set_state: q or qd is NULL");
+  if (n != s->n) return s->error(SEMSAFE_ERR_SIZE_MISMATCH, "semsafe_sim_set_state: n = %zu, the cell has %zu joints", n, s->n);
+  for (size_t i = 0; i < n; ++i) {
+    if (!std::isfinite(q[i]) || !std::isfinite(qd[i]))
+      return s->error(SEMSAFE_ERR_NOT_FINITE, "semsafe_sim_set_state: q[%zu] or qd[%zu] is not finite", i, i);
+    if (q[i] < s->qmin[i] || q[i] > s->qmax[i])
+      return s->error(SEMSAFE_ERR_INVALID_ARGUMENT, "semsafe_sim_set_state: q[%zu] = %g is outside [%g, %g]", i, q[i], s->qmin[i],
+                      s->qmax[i]);
+  }
+  for (size_t a = 0; a < s->dof.size(); ++a) {
+    const auto d = static_cast<Eigen::Index>(s->dof[a]);
+    const Eigen::Map<const Eigen::VectorXd> qa(q + s->offset[a], d), qda(qd + s->offset[a], d);
+    const auto st = s->sim.set_state(static_cast<int>(a), qa, qda);
+    if (st != semsafe::sim::Status::kOk)
+      return s->error(SEMSAFE_ERR_INVALID_ARGUMENT, "semsafe_sim_set_state: arm %zu: %s", a, semsafe::sim::status_string(st));
+  }
+  return s->ok();
+}
+
+semsafe_status_t semsafe_sim_get_state(const semsafe_sim_t* s, double* q, double* qd, size_t n) {
+  if (s == nullptr) return SEMSAFE_ERR_NULL_ARGUMENT;
+  if (n != s->n) return SEMSAFE_ERR_SIZE_MISMATCH;
+  for (size_t a = 0; a < s->dof.size(); ++a)
+    for (size_t j = 0; j < s->dof[a]; ++j) {
+      if (q != nullptr) q[s->offset[a] + j] = s->sim.q(static_cast<int>(a))[static_cast<Eigen::Index>(j)];
+      if (qd != nullptr) qd[s->offset[a] + j] = s->sim.qd(static_cast<int>(a))[static_cast<Eigen::Index>(j)];
+    }
+  return SEMSAFE_OK;
+}
+
+semsafe_status_t semsafe_sim_set_command(semsafe_sim_t* s, const double* u, size_t n) {
+  if (s == nullptr) return SEMSAFE_ERR_NULL_ARGUMENT;
+  if (u == nullptr) return s->error(SEMSAFE_ERR_NULL_ARGUMENT, "semsafe_sim_set_command: command is NULL");
+  if (n != s->n) return s->error(SEMSAFE_ERR_SIZE_MISMATCH, "semsafe_sim_set_command: n = %zu, the cell has %zu joints", n, s->n);
+  for (size_t i = 0; i < n; ++i)
+    if (!std::isfinite(u[i])) return s->error(SEMSAFE_ERR_NOT_FINITE, "semsafe_sim_set_command: command[%zu] is not finite", i);
+  for (size_t a = 0; a < s->dof.size(); ++a) {
+    const int arm = static_cast<int>(a);
+    const Eigen::Map<const Eigen::VectorXd> ua(u + s->offset[a], static_cast<Eigen::Index>(s->dof[a]));
+    semsafe::sim::Status st = semsafe::sim::Status::kOk;
+    switch (s->sim.arm_settings(arm).mode) {
+      case semsafe::sim::ActuationMode::kTorque: st = s->sim.set_torque(arm, ua); break;
+      case semsafe::sim::ActuationMode::kVelocity: st = s->sim.set_velocity_command(arm, ua); break;
+      case semsafe::sim::ActuationMode::kPosition: st = s->sim.set_position_command(arm, ua); break;
+    }
+    if (st != semsafe::sim::Status::kOk)
+      return s->error(SEMSAFE_ERR_INVALID_ARGUMENT, "semsafe_sim_set_command: arm %zu: %s", a, semsafe::sim::status_string(st));
+  }
+  return s->ok();
+}
+
+semsafe_status_t semsafe_sim_step(semsafe_sim_t* s, double period_s) {
+  if (s == nullptr) return SEMSAFE_ERR_NULL_ARGUMENT;
+  if (!std::isfinite(period_s)) return s->error(SEMSAFE_ERR_NOT_FINITE, "semsafe_sim_step: period_s is not finite");
+  if (period_s < 0.0) return s->error(SEMSAFE_ERR_INVALID_ARGUMENT, "semsafe_sim_step: period_s = %g must be >= 0", period_s);
+  const auto st = period_s == 0.0 ? s->sim.step() : s->sim.step(period_s);
+  if (st != semsafe::sim::Status::kOk)
+    return s->error(st == semsafe::sim::Status::kNumericalFailure ? SEMSAFE_ERR_INTERNAL : SEMSAFE_ERR_INVALID_ARGUMENT,
+                    "semsafe_sim_step: %s", semsafe::sim::status_string(st));
+  return s->ok();
+}
+
+semsafe_status_t semsafe_sim_time(const semsafe_sim_t* s, double* t) {
+  if (s == nullptr || t == nullptr) return SEMSAFE_ERR_NULL_ARGUMENT;
+  *t = s->sim.time();
+  return SEMSAFE_OK;
+}
+
+semsafe_status_t semsafe_sim_tcp_pose(const semsafe_sim_t* s, size_t arm, double* position, double* rotation) {
+  if (s == nullptr) return SEMSAFE_ERR_NULL_ARGUMENT;
+  if (arm >= s->dof.size()) return SEMSAFE_ERR_INVALID_ARGUMENT;
+  const semsafe::Iso3 T = s->sim.tcp_pose(static_cast<int>(arm));
+  if (position != nullptr)
+    for (int i = 0; i < 3; ++i) position[i] = T.translation()[i];
+  if (rotation != nullptr)
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) rotation[3 * r + c] = T.linear()(r, c);
+  return SEMSAFE_OK;
+}
+
+semsafe_status_t semsafe_sim_events(const semsafe_sim_t* s, size_t arm, uint32_t* accumulated) {
+  if (s == nullptr || accumulated == nullptr) return SEMSAFE_ERR_NULL_ARGUMENT;
+  if (arm >= s->dof.size()) return SEMSAFE_ERR_INVALID_ARGUMENT;
+  *accumulated = s->sim.events(static_cast<int>(arm)).accumulated;
+  return SEMSAFE_OK;
 }
 
 }  // extern "C"

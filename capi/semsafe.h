@@ -1,8 +1,46 @@
 /* semsafe.h — the stable C ABI of semsafe (C99, also valid C++).
  *
- * Conventions (see capi/README.md): every exported symbol starts with semsafe_, every type with
- * semsafe_ and ends in _t, every constant with SEMSAFE_. Functions return a semsafe_status_t;
- * handles are opaque; destroy functions accept NULL. Units are SI (m, rad, s, N, N·m).
+ * Conventions (see capi/README.md)
+ * - Every exported symbol starts with semsafe_, every type with semsafe_ and ends in _t, every
+ *   constant with SEMSAFE_. Units are SI (m, rad, s, N, N·m); poses are in the world (cell) frame.
+ * - Functions return a semsafe_status_t (did the call work). How a filter step came out (nominal
+ *   passed, modified, slack, fallback) is a separate channel: semsafe_diagnostics_t.outcome.
+ * - Handles are opaque; every create has a destroy, and destroy accepts NULL.
+ * - Input structs begin with `uint32_t struct_size` (set it to sizeof(the struct) — the
+ *   semsafe_*_default() fillers do); fields are only ever appended, so a program built against an
+ *   older header keeps working. A struct_size smaller than the oldest known layout is rejected
+ *   with SEMSAFE_ERR_INVALID_ARGUMENT. Array element structs (semsafe_obstacle_t,
+ *   semsafe_moving_sphere_t, semsafe_task_target_t) are frozen: an extension gets a new type.
+ * - Errors: each handle keeps the message of its last failed call (semsafe_*_last_error(), never
+ *   NULL, "" after a successful call); loaders, which have no handle yet, also write the message
+ *   into a caller buffer `err` of `err_len` bytes (both may be NULL/0; always NUL-terminated,
+ *   truncated if needed). No C++ exception ever crosses this ABI.
+ * - Thread safety: handles are not synchronised. A model or cell handle is immutable after loading
+ *   and may be read from several threads at once; a filter or simulator handle must be used by one
+ *   thread at a time (one filter per control thread). Distinct handles are independent. Functions
+ *   without a handle are thread-safe.
+ * - Allocation: every "[setup]" function may allocate (and may fail with SEMSAFE_ERR_OUT_OF_MEMORY);
+ *   every "[rt]" function allocates nothing, takes no lock, performs no I/O and is bounded in time
+ *   (semsafe_filter_step and the simulator calls among them; tests/capi proves it with a malloc
+ *   interposer).
+ *
+ * Bad input and the answer it gets (each row is a test in tests/capi):
+ *   NULL handle or required pointer ............... SEMSAFE_ERR_NULL_ARGUMENT
+ *   struct_size below the oldest layout ........... SEMSAFE_ERR_INVALID_ARGUMENT
+ *   q/qd/command/nominal array length != model dof  SEMSAFE_ERR_SIZE_MISMATCH
+ *   target count != arm count ..................... SEMSAFE_ERR_SIZE_MISMATCH
+ *   NaN or Inf anywhere in an input ............... SEMSAFE_ERR_NOT_FINITE
+ *   joint position outside its range (> 1e-6 rad)  SEMSAFE_ERR_INVALID_ARGUMENT
+ *   non-orthonormal rotation / zero quaternion .... SEMSAFE_ERR_INVALID_ARGUMENT
+ *   unknown enum value, non-positive period/gain .. SEMSAFE_ERR_INVALID_ARGUMENT
+ *   missing / unreadable file ..................... SEMSAFE_ERR_IO
+ *   malformed or invalid JSON / URDF .............. SEMSAFE_ERR_PARSE
+ *   flat, non-finite or too large obstacle hull ... SEMSAFE_ERR_INVALID_ARGUMENT / NOT_FINITE / CAPACITY
+ *   more obstacles than the declared capacity ..... SEMSAFE_ERR_CAPACITY
+ *   arm index out of range ........................ SEMSAFE_ERR_INVALID_ARGUMENT
+ * A rejected semsafe_filter_step still writes the previous safe command into command_out when
+ * command_out is usable (non-NULL, n_out == dof): the output is never NaN and never left stale-
+ * uninitialised. Before the first accepted step the previous safe command is all zeros.
  */
 #ifndef SEMSAFE_H
 #define SEMSAFE_H
@@ -20,11 +58,21 @@
 #  define SEMSAFE_API __attribute__((visibility("default")))
 #endif
 
+/* Header version; compare SEMSAFE_VERSION_NUMBER with semsafe_version() at start-up (every
+ * binding does). The library checks at build time that these match the CMake project version. */
+#define SEMSAFE_VERSION_MAJOR 0
+#define SEMSAFE_VERSION_MINOR 1
+#define SEMSAFE_VERSION_PATCH 0
+#define SEMSAFE_VERSION_NUMBER (SEMSAFE_VERSION_MAJOR * 10000 + SEMSAFE_VERSION_MINOR * 100 + SEMSAFE_VERSION_PATCH)
 #define SEMSAFE_ABI_VERSION 1
 
 #ifdef __cplusplus
 extern "C" {
 #endif
+
+/* ============================================================================================== */
+/* Status codes, version, capabilities                                                           */
+/* ============================================================================================== */
 
 /* Status codes. Values are stable and never reused. */
 typedef enum semsafe_status_t {
@@ -36,17 +84,340 @@ typedef enum semsafe_status_t {
   SEMSAFE_ERR_PARSE = 5,
   SEMSAFE_ERR_IO = 6,
   SEMSAFE_ERR_CAPACITY = 7,
-  SEMSAFE_ERR_INTERNAL = 8
+  SEMSAFE_ERR_INTERNAL = 8,
+  SEMSAFE_ERR_OUT_OF_MEMORY = 9,
+  SEMSAFE_ERR_WRONG_STATE = 10 /* a call in the wrong order (e.g. row names before any step) */
 } semsafe_status_t;
 
-/* Library version as MAJOR*10000 + MINOR*100 + PATCH. Thread-safe, allocation-free. */
+/* Library version as MAJOR*10000 + MINOR*100 + PATCH. Thread-safe, [rt]. */
 SEMSAFE_API uint32_t semsafe_version(void);
-/* Library version as a static string, e.g. "0.1.0". Thread-safe, allocation-free. */
+/* Library version as a static string, e.g. "0.1.0". Thread-safe, [rt]. */
 SEMSAFE_API const char* semsafe_version_string(void);
-/* ABI generation; changes only on an incompatible ABI change. Thread-safe, allocation-free. */
+/* ABI generation; changes only on an incompatible ABI change. Thread-safe, [rt]. */
 SEMSAFE_API uint32_t semsafe_abi_version(void);
-/* A static, human-readable name for a status code ("SEMSAFE_ERR_PARSE: ..."); never NULL. */
+/* A static, human-readable name for a status code ("SEMSAFE_ERR_PARSE: ..."); never NULL; an
+ * unknown value gives "SEMSAFE_ERR_UNKNOWN: ...". Thread-safe, [rt]. */
 SEMSAFE_API const char* semsafe_status_string(semsafe_status_t status);
+
+/* Capability flags of this build (semsafe_capabilities()). */
+#define SEMSAFE_CAP_VELOCITY_FILTER (1u << 0)
+#define SEMSAFE_CAP_TORQUE_FILTER (1u << 1)
+#define SEMSAFE_CAP_URDF (1u << 2)
+#define SEMSAFE_CAP_SIMULATOR (1u << 3)
+#define SEMSAFE_CAP_SCENE (1u << 4) /* the semantic scene/rules API (not yet in this build) */
+/* Bit set of SEMSAFE_CAP_*. Thread-safe, [rt]. */
+SEMSAFE_API uint32_t semsafe_capabilities(void);
+
+/* ============================================================================================== */
+/* Models (one robot) and cells (robots placed in a work cell)                                   */
+/* ============================================================================================== */
+
+typedef struct semsafe_model_t semsafe_model_t; /* an immutable robot model */
+typedef struct semsafe_cell_t semsafe_cell_t;   /* an immutable cell: robots, bases, tools, table */
+
+/* Options for URDF loading (URDF lacks these quantities). */
+typedef struct semsafe_urdf_options_t {
+  uint32_t struct_size;         /* sizeof(semsafe_urdf_options_t) */
+  double acceleration_limit;    /* [rad/s²] used for every joint; default 10 */
+  double armature;              /* reflected rotor inertia [kg·m²] for every joint; default 0 */
+  const char* base_link;        /* link taken as the robot base; NULL or "" = the URDF root */
+} semsafe_urdf_options_t;
+/* Fills defaults (and struct_size). NULL is ignored. Thread-safe, [rt]. */
+SEMSAFE_API void semsafe_urdf_options_default(semsafe_urdf_options_t* options);
+
+/* Loads a robot from a semsafe robot JSON file (format "semsafe.robot/1", DH or tree; see
+ * models/README.md). path: NUL-terminated. *out receives a new handle (NULL on failure).
+ * err/err_len: optional caller buffer for the message. Thread-safe (distinct outputs), [setup]. */
+SEMSAFE_API semsafe_status_t semsafe_model_load_json_file(const char* path, semsafe_model_t** out, char* err,
+                                                          size_t err_len);
+/* Loads a robot from a URDF file. options may be NULL (defaults). Thread-safe, [setup]. */
+SEMSAFE_API semsafe_status_t semsafe_model_load_urdf_file(const char* path, const semsafe_urdf_options_t* options,
+                                                          semsafe_model_t** out, char* err, size_t err_len);
+/* Loads a robot from a NUL-terminated URDF XML string. options may be NULL. Thread-safe, [setup]. */
+SEMSAFE_API semsafe_status_t semsafe_model_load_urdf_string(const char* xml, const semsafe_urdf_options_t* options,
+                                                            semsafe_model_t** out, char* err, size_t err_len);
+/* Frees a model; NULL is ignored. Cells and filters made from it keep their own copies. [setup] */
+SEMSAFE_API void semsafe_model_destroy(semsafe_model_t* model);
+/* Number of joints (degrees of freedom). [rt] */
+SEMSAFE_API semsafe_status_t semsafe_model_dof(const semsafe_model_t* model, size_t* dof);
+/* The model's name, owned by the handle (valid until destroy); "" for a NULL handle. [rt] */
+SEMSAFE_API const char* semsafe_model_name(const semsafe_model_t* model);
+
+/* Loads a cell JSON file (format "semsafe.cell/1"); robot and tool files resolve relative to it.
+ * Thread-safe (distinct outputs), [setup]. */
+SEMSAFE_API semsafe_status_t semsafe_cell_load_file(const char* path, semsafe_cell_t** out, char* err, size_t err_len);
+/* A single-robot cell around a model (name = the model's name, no tool) with the table plane at
+ * z = table_height [m]. The model is copied. [setup] */
+SEMSAFE_API semsafe_status_t semsafe_cell_from_model(const semsafe_model_t* model, double table_height,
+                                                     semsafe_cell_t** out, char* err, size_t err_len);
+/* Frees a cell; NULL is ignored. Filters and simulators made from it keep their own copies. */
+SEMSAFE_API void semsafe_cell_destroy(semsafe_cell_t* cell);
+/* Total joints of all arms (the length of every stacked q, q̇, command array). [rt] */
+SEMSAFE_API semsafe_status_t semsafe_cell_dof(const semsafe_cell_t* cell, size_t* dof);
+/* Number of arms (robots). [rt] */
+SEMSAFE_API semsafe_status_t semsafe_cell_arm_count(const semsafe_cell_t* cell, size_t* arms);
+/* Joints of arm `arm` and its first index in the stacked arrays. Either output may be NULL. [rt] */
+SEMSAFE_API semsafe_status_t semsafe_cell_arm_info(const semsafe_cell_t* cell, size_t arm, size_t* dof, size_t* offset);
+/* Name of arm `arm` ("ur5e"), owned by the handle; NULL when the handle is NULL or arm is out of range. [rt] */
+SEMSAFE_API const char* semsafe_cell_arm_name(const semsafe_cell_t* cell, size_t arm);
+/* Stacked joint limits (n = dof): position range [rad], |q̇| [rad/s], |Γ| [N·m]. Any output may be
+ * NULL (not written). A continuous joint has ±inf position limits. [rt] */
+SEMSAFE_API semsafe_status_t semsafe_cell_joint_limits(const semsafe_cell_t* cell, double* position_min,
+                                                       double* position_max, double* velocity_max,
+                                                       double* torque_max, size_t n);
+
+/* ============================================================================================== */
+/* Filters                                                                                        */
+/* ============================================================================================== */
+
+typedef struct semsafe_filter_t semsafe_filter_t;
+
+typedef enum semsafe_filter_level_t {
+  SEMSAFE_LEVEL_VELOCITY = 0, /* u = q̇ [rad/s] (eqs 20–29) */
+  SEMSAFE_LEVEL_TORQUE = 1    /* u = Γ [N·m]   (eqs 30–33, HOCBF rows) */
+} semsafe_filter_level_t;
+
+/* Barrier categories (index into semsafe_diagnostics_t.h_min). */
+typedef enum semsafe_category_t {
+  SEMSAFE_CATEGORY_LIMIT = 0,       /* C_lim: joint limits */
+  SEMSAFE_CATEGORY_SELF = 1,        /* C_self: arm–arm and within-arm collisions */
+  SEMSAFE_CATEGORY_ENVIRONMENT = 2, /* C_env: table, obstacles, moving spheres, workspace */
+  SEMSAFE_CATEGORY_SEMANTIC = 3     /* C_sem: semantic rules (scene API, not yet in the C ABI) */
+} semsafe_category_t;
+#define SEMSAFE_CATEGORY_COUNT 4
+/* "C_lim", "C_self", "C_env", "C_sem"; "unknown" otherwise. Thread-safe, [rt]. */
+SEMSAFE_API const char* semsafe_category_name(semsafe_category_t category);
+
+/* Linear class-K gains of one category [1/s]. */
+typedef struct semsafe_class_k_t {
+  double gamma;  /* velocity level: ḣ ≥ −γ h */
+  double gamma1; /* torque level: h₂ = ḣ + γ₁ h */
+  double gamma2; /* torque level: ḣ₂ ≥ −γ₂ h₂ */
+} semsafe_class_k_t;
+
+typedef struct semsafe_filter_settings_t {
+  uint32_t struct_size;              /* sizeof(semsafe_filter_settings_t) */
+  double period_s;                   /* control period [s] (> 0; default 0.002, 500 Hz) */
+  double margin_self_m;              /* extra clearance for C_self [m] (≥ 0) */
+  double margin_env_m;               /* extra clearance for C_env [m] (≥ 0) */
+  int32_t within_arm_min_separation; /* self pairs within an arm: links at least this far apart */
+  semsafe_class_k_t class_k[SEMSAFE_CATEGORY_COUNT];
+  double soft_rho;                   /* eq 19 slack penalty for the soft retry (> 0) */
+  double soft_activation;            /* rows with h below this are soft in the retry */
+  double w_translation, w_rotation, w_joint; /* objective weights (eqs 25–27), ≥ 0 */
+  double regularization;             /* relative Tikhonov term on P (≥ 0) */
+  double kp_task, kd_task;           /* torque-level task PD [1/s²], [1/s] */
+  double kp_vel_task;                /* velocity-level task gain [1/s] (eq 20) */
+  double kp_joint, kd_joint;         /* null-space posture PD */
+  double max_task_speed;             /* clamp of the nominal TCP speed [m/s] (> 0) */
+  int32_t qp_max_iterations;         /* > 0 */
+  int32_t sampled_data_correction;   /* torque level: 1 = use the period's mean acceleration */
+  /* Capacities fixed at creation (exceeding one returns SEMSAFE_ERR_CAPACITY, never a resize). */
+  int32_t max_rows;                  /* constraint rows (> 0; default 512) */
+  int32_t max_obstacles;             /* static convex obstacles (≥ 0; default 32) */
+  int32_t max_moving_obstacles;      /* moving spheres (≥ 0; default 16) */
+} semsafe_filter_settings_t;
+/* Fills the defaults of the C++ FilterSettings (and struct_size). NULL is ignored. [rt] */
+SEMSAFE_API void semsafe_filter_settings_default(semsafe_filter_settings_t* settings);
+
+/* A static convex obstacle: the convex hull of `vertex_count` points (≥ 4, not coplanar, at most
+ * 64 hull vertices), `vertices` = x0,y0,z0,x1,... world [m]. name may be NULL ("obstacle<i>"). */
+typedef struct semsafe_obstacle_t {
+  const double* vertices;
+  size_t vertex_count;
+  const char* name;
+} semsafe_obstacle_t;
+
+/* A sphere moving with constant linear velocity (world frame). name may be NULL. */
+typedef struct semsafe_moving_sphere_t {
+  double center[3];   /* [m] at the time the environment is set */
+  double radius;      /* [m] (> 0) */
+  double velocity[3]; /* [m/s] */
+  const char* name;
+} semsafe_moving_sphere_t;
+
+/* The static environment (C_env). Plain data, no text parsing; arrays are copied. */
+typedef struct semsafe_environment_t {
+  uint32_t struct_size;     /* sizeof(semsafe_environment_t) */
+  int32_t table;            /* 1: every link but the first keeps above z = table_height */
+  int32_t workspace_enabled;/* 1: every TCP stays inside [workspace_min, workspace_max] */
+  double workspace_min[3];  /* [m] */
+  double workspace_max[3];  /* [m] */
+  const semsafe_obstacle_t* obstacles; /* may be NULL when obstacle_count == 0 */
+  size_t obstacle_count;
+  const semsafe_moving_sphere_t* moving; /* may be NULL when moving_count == 0 */
+  size_t moving_count;
+} semsafe_environment_t;
+/* Table on, workspace off (box ±2 m, z ∈ [−1, 2]), no obstacles. NULL is ignored. [rt] */
+SEMSAFE_API void semsafe_environment_default(semsafe_environment_t* env);
+
+/* Creates a filter for every arm of `cell` at `level`. settings and env may be NULL (defaults).
+ * The cell is copied (it may be destroyed afterwards). Thread-safe (distinct outputs), [setup]. */
+SEMSAFE_API semsafe_status_t semsafe_filter_create(const semsafe_cell_t* cell, semsafe_filter_level_t level,
+                                                   const semsafe_filter_settings_t* settings,
+                                                   const semsafe_environment_t* env, semsafe_filter_t** out,
+                                                   char* err, size_t err_len);
+/* Frees a filter; NULL is ignored. [setup] */
+SEMSAFE_API void semsafe_filter_destroy(semsafe_filter_t* filter);
+/* Replaces the environment (rebuilds the pair lists). On failure the old environment stays.
+ * Not for the control loop: [setup]. */
+SEMSAFE_API semsafe_status_t semsafe_filter_set_environment(semsafe_filter_t* filter, const semsafe_environment_t* env);
+/* Message of the last failed call on this filter; "" after a successful one; never NULL. [rt] */
+SEMSAFE_API const char* semsafe_filter_last_error(const semsafe_filter_t* filter);
+/* Stacked dof n of the filter's cell. [rt] */
+SEMSAFE_API semsafe_status_t semsafe_filter_dof(const semsafe_filter_t* filter, size_t* dof);
+
+/* How a rotation target is given. */
+typedef enum semsafe_rotation_kind_t {
+  SEMSAFE_ROTATION_MATRIX = 0,    /* rotation[9], row-major: R[r][c] = rotation[3r + c] */
+  SEMSAFE_ROTATION_QUATERNION = 1 /* quaternion[4] = (w, x, y, z); normalised by the filter */
+} semsafe_rotation_kind_t;
+
+/* Task-space target of one arm's TCP (world frame). Frozen layout. */
+typedef struct semsafe_task_target_t {
+  int32_t active;          /* 0: this arm holds its null-space posture only (other fields ignored) */
+  int32_t rotation_kind;   /* semsafe_rotation_kind_t */
+  double position[3];      /* desired TCP position [m] */
+  double rotation[9];      /* SEMSAFE_ROTATION_MATRIX: orthonormal, det +1 (tolerance 1e-6) */
+  double quaternion[4];    /* SEMSAFE_ROTATION_QUATERNION: (w, x, y, z), non-zero */
+  double linear_velocity[3];  /* feed-forward [m/s] */
+  double angular_velocity[3]; /* feed-forward [rad/s] */
+} semsafe_task_target_t;
+
+typedef enum semsafe_nominal_source_t {
+  SEMSAFE_NOMINAL_TASK_TARGETS = 0, /* the built-in operational-space controller tracks `targets` */
+  SEMSAFE_NOMINAL_JOINT_COMMAND = 1 /* the caller's joint command (q̇ or Γ, length dof) */
+} semsafe_nominal_source_t;
+
+/* The nominal input of one step. Pointers are read during the call only. */
+typedef struct semsafe_nominal_t {
+  uint32_t struct_size;            /* sizeof(semsafe_nominal_t) */
+  int32_t source;                  /* semsafe_nominal_source_t */
+  const double* joint_command;     /* JOINT_COMMAND: length joint_command_size == dof */
+  size_t joint_command_size;
+  const semsafe_task_target_t* targets; /* TASK_TARGETS: one per arm, target_count == arm count */
+  size_t target_count;
+  const double* posture;           /* null-space posture q_des (length dof); NULL = the first q seen */
+  size_t posture_size;
+} semsafe_nominal_t;
+/* Task targets source, no targets (every arm holds its posture), no posture. NULL is ignored. [rt] */
+SEMSAFE_API void semsafe_nominal_default(semsafe_nominal_t* nominal);
+/* An active target at `position` (3) with rotation matrix `rotation_row_major` (9; NULL = identity),
+ * zero feed-forward. NULL target is ignored. [rt] */
+SEMSAFE_API void semsafe_task_target_set(semsafe_task_target_t* target, const double* position,
+                                         const double* rotation_row_major);
+
+/* One control step. q [rad], qd [rad/s]: stacked joint state, n == dof each. nominal: see above.
+ * command_out (n_out == dof) receives q̇* [rad/s] (velocity level) or Γ* [N·m] (torque level).
+ * Returns SEMSAFE_OK when the inputs were accepted — the command is then the filtered one, whatever
+ * the outcome (see semsafe_filter_get_diagnostics). On any rejection the previous safe command is
+ * written to command_out (when usable), the message names the problem, and the filter's state is
+ * unchanged. Not thread-safe per handle; [rt]: allocation-free, lock-free, no I/O, bounded. */
+SEMSAFE_API semsafe_status_t semsafe_filter_step(semsafe_filter_t* filter, const double* q, const double* qd, size_t n,
+                                                 const semsafe_nominal_t* nominal, double* command_out, size_t n_out);
+
+typedef enum semsafe_outcome_t {
+  SEMSAFE_OUTCOME_NOMINAL = 0,  /* no row active: command == nominal */
+  SEMSAFE_OUTCOME_MODIFIED = 1, /* the QP with hard rows modified the command */
+  SEMSAFE_OUTCOME_SLACK = 2,    /* hard QP infeasible; soft rows (eq 19) used */
+  SEMSAFE_OUTCOME_FALLBACK = 3  /* QP failed or input rejected; braking fallback / previous command */
+} semsafe_outcome_t;
+
+/* Diagnostics of the last step (output struct: set struct_size before the call; only the fields
+ * that fit are written). */
+typedef struct semsafe_diagnostics_t {
+  uint32_t struct_size;          /* sizeof(semsafe_diagnostics_t), set by the caller */
+  int32_t step_status;           /* semsafe_status_t of the last semsafe_filter_step */
+  int32_t outcome;               /* semsafe_outcome_t */
+  double h_min[SEMSAFE_CATEGORY_COUNT]; /* min barrier value per category; +inf when no row */
+  int32_t rows;                  /* constraint rows assembled */
+  int32_t active_rows;           /* rows active at the solution */
+  double slack_max, slack_sum;   /* slack of the soft retry (0 otherwise) */
+  int32_t qp_status;             /* QP solver status code of the last solve */
+  int32_t qp_iterations;
+  double compute_time_s;         /* wall time of the step [s] (measured inside the filter) */
+  double correction_norm;        /* ‖u − u_nom‖ */
+  uint64_t steps;                /* accepted steps since creation */
+  uint64_t rejected_steps;       /* rejected steps since creation */
+} semsafe_diagnostics_t;
+/* Copies the diagnostics of the last step. [rt] */
+SEMSAFE_API semsafe_status_t semsafe_filter_get_diagnostics(const semsafe_filter_t* filter, semsafe_diagnostics_t* out);
+/* Name of the k-th active row of the last step (0 ≤ k < active_rows), e.g.
+ * "C_self ur5e/wrist3 - ur10e/forearm"; owned by the filter, valid until the next step; NULL when
+ * out of range or the handle is NULL. [rt] */
+SEMSAFE_API const char* semsafe_filter_active_row_name(const semsafe_filter_t* filter, size_t k);
+/* Name of row `row` (0 ≤ row < rows) of the last step; NULL when out of range. [rt] */
+SEMSAFE_API const char* semsafe_filter_row_name(const semsafe_filter_t* filter, size_t row);
+/* Category and barrier value h of row `row` of the last step; either output may be NULL. [rt] */
+SEMSAFE_API semsafe_status_t semsafe_filter_row_info(const semsafe_filter_t* filter, size_t row,
+                                                     semsafe_category_t* category, double* h);
+/* The nominal command u_nom of the last accepted step (n == dof). [rt] */
+SEMSAFE_API semsafe_status_t semsafe_filter_nominal_command(const semsafe_filter_t* filter, double* out, size_t n);
+
+/* ============================================================================================== */
+/* Simulator (for examples and tests: the plant a filter keeps safe)                             */
+/* ============================================================================================== */
+
+typedef struct semsafe_sim_t semsafe_sim_t;
+
+typedef enum semsafe_actuation_t {
+  SEMSAFE_ACTUATION_TORQUE = 0,   /* command = Γ [N·m], held over the period */
+  SEMSAFE_ACTUATION_VELOCITY = 1, /* command = q̇ [rad/s], tracked by an inner loop (speedj-like) */
+  SEMSAFE_ACTUATION_POSITION = 2  /* command = q [rad], tracked by an inner loop (servoj-like) */
+} semsafe_actuation_t;
+
+typedef enum semsafe_integrator_t {
+  SEMSAFE_INTEGRATOR_SEMI_IMPLICIT_EULER = 0,
+  SEMSAFE_INTEGRATOR_RK4 = 1
+} semsafe_integrator_t;
+
+typedef struct semsafe_sim_settings_t {
+  uint32_t struct_size;              /* sizeof(semsafe_sim_settings_t) */
+  double control_period_s;           /* period used by semsafe_sim_step(sim, 0) [s]; default 0.002 */
+  double max_substep_s;              /* largest integration step [s] (≤ 1e-3); default 0.00025 */
+  int32_t integrator;                /* semsafe_integrator_t; default RK4 */
+  int32_t hard_stops;                /* 1: joint-limit hard stops (default) */
+  int32_t actuation;                 /* semsafe_actuation_t for every arm; default TORQUE */
+  double velocity_bandwidth_rad_s;   /* inner velocity loop bandwidth (> 0); default 50 */
+} semsafe_sim_settings_t;
+/* Fills defaults. NULL is ignored. [rt] */
+SEMSAFE_API void semsafe_sim_settings_default(semsafe_sim_settings_t* settings);
+
+/* A simulator of every arm of `cell`, starting at q = 0 (clamped into range), q̇ = 0, zero command.
+ * settings may be NULL. The cell is copied. [setup] */
+SEMSAFE_API semsafe_status_t semsafe_sim_create(const semsafe_cell_t* cell, const semsafe_sim_settings_t* settings,
+                                                semsafe_sim_t** out, char* err, size_t err_len);
+/* Frees a simulator; NULL is ignored. [setup] */
+SEMSAFE_API void semsafe_sim_destroy(semsafe_sim_t* sim);
+/* Message of the last failed call on this simulator; "" after a successful one; never NULL. [rt] */
+SEMSAFE_API const char* semsafe_sim_last_error(const semsafe_sim_t* sim);
+/* Sets the stacked state (n == dof); q must lie in the joint ranges. Nothing changes on failure. [rt] */
+SEMSAFE_API semsafe_status_t semsafe_sim_set_state(semsafe_sim_t* sim, const double* q, const double* qd, size_t n);
+/* Reads the stacked state (n == dof); either output may be NULL. [rt] */
+SEMSAFE_API semsafe_status_t semsafe_sim_get_state(const semsafe_sim_t* sim, double* q, double* qd, size_t n);
+/* Sets the stacked command (n == dof) in every arm's actuation mode (clamped to the limits, as the
+ * real interface would). Nothing changes on failure. [rt] */
+SEMSAFE_API semsafe_status_t semsafe_sim_set_command(semsafe_sim_t* sim, const double* command, size_t n);
+/* Advances by period_s [s] (0 = the settings' control period; otherwise > 0, finite). [rt] */
+SEMSAFE_API semsafe_status_t semsafe_sim_step(semsafe_sim_t* sim, double period_s);
+/* Simulated time [s]. [rt] */
+SEMSAFE_API semsafe_status_t semsafe_sim_time(const semsafe_sim_t* sim, double* time_s);
+/* World pose of arm `arm`'s TCP: position[3] [m] and rotation[9] row-major; either may be NULL. [rt] */
+SEMSAFE_API semsafe_status_t semsafe_sim_tcp_pose(const semsafe_sim_t* sim, size_t arm, double* position,
+                                                  double* rotation);
+/* Event flags accumulated by arm `arm` since creation (bit set; see include/semsafe/sim.hpp
+ * EventFlag: 1 torque clamped, 2 position limit hit, 4 velocity limit exceeded, ...). [rt] */
+SEMSAFE_API semsafe_status_t semsafe_sim_events(const semsafe_sim_t* sim, size_t arm, uint32_t* accumulated);
+
+/* ============================================================================================== */
+/* Experimental (not covered by the ABI promise; compiled only with SEMSAFE_EXPERIMENTAL)          */
+/* ============================================================================================== */
+#if defined(SEMSAFE_EXPERIMENTAL)
+/* TODO(issue 6, waits for src/semantics): the scene and rules API — a semsafe_scene_t handle with
+ * JSON and plain-struct set-up, a lock-free "latest scene" hand-over to semsafe_filter_step, and
+ * the C_sem rows — lands here once the C++ scene layer exists; nothing is declared yet so that no
+ * symbol has to be withdrawn later. SEMSAFE_CAP_SCENE reports when it is available. */
+#endif
 
 #ifdef __cplusplus
 }
