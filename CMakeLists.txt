@@ -51,6 +51,11 @@ option(SEMSAFE_WITH_VLA "Build the GF-VLA reference client" ON)
 set(SEMSAFE_WARNING_FLAGS -Wall -Wextra -Wpedantic)
 if(SEMSAFE_WARNINGS_AS_ERRORS)
   list(APPEND SEMSAFE_WARNING_FLAGS -Werror)
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+    # GCC 12 reports false -Wrestrict positives inside libstdc++'s std::string concatenation at
+    # -O2/-O3 (GCC bug 105329); keep them visible as warnings, not errors.
+    list(APPEND SEMSAFE_WARNING_FLAGS -Wno-error=restrict)
+  endif()
 endif()
 
 # --- the core library ----------------------------------------------------------------------------
@@ -100,9 +105,12 @@ set_target_properties(semsafe PROPERTIES
 add_executable(semsafe-info examples/semsafe_info.cpp)
 target_link_libraries(semsafe-info PRIVATE semsafe::core)
 target_compile_options(semsafe-info PRIVATE ${SEMSAFE_WARNING_FLAGS})
+add_executable(semsafe-demo examples/semsafe_demo.cpp)
+target_link_libraries(semsafe-demo PRIVATE semsafe::core)
+target_compile_options(semsafe-demo PRIVATE ${SEMSAFE_WARNING_FLAGS})
 
 # --- install + package config ----------------------------------------------------------------------
-install(TARGETS semsafe semsafe-info EXPORT semsafeTargets
+install(TARGETS semsafe semsafe-info semsafe-demo EXPORT semsafeTargets
   LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
   ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
   RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

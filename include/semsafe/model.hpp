@@ -134,6 +134,7 @@ struct CompiledLink {
   Vec3 X_t;            // joint placement translation [m]
   Vec3 axis;           // joint axis in the joint frame (unit)
   bool axis_is_z;      // fast path for DH-built models
+  bool X_R_identity;   // fast path: joint placement without rotation (DH α = 0)
   int parent;          // −1 = base
   double mass;         // [kg]
   Vec3 com;            // link frame [m]

@@ -72,7 +72,7 @@ void link_kinematics(const Model& model, Data& d, const double* q) noexcept {
     const auto J = static_cast<std::size_t>(j);
     const Mat3& Rp = c.parent < 0 ? base_R : d.R[static_cast<std::size_t>(c.parent)];
     const Vec3& pp = c.parent < 0 ? base_p : d.p[static_cast<std::size_t>(c.parent)];
-    const Mat3 RX = Rp * c.X_R;
+    const Mat3 RX = c.X_R_identity ? Rp : Mat3(Rp * c.X_R);
     d.p[J] = pp + Rp * c.X_t;
     d.axis[J] = c.axis_is_z ? Vec3(RX.col(2)) : Vec3(RX * c.axis);
     d.R[J] = rotate_about(RX, c, q[j]);

@@ -174,6 +174,7 @@ void Model::validate() {
     c.X_t = l.joint_placement.translation();
     c.axis = l.axis;
     c.axis_is_z = (l.axis - Vec3::UnitZ()).norm() == 0.0;
+    c.X_R_identity = (c.X_R - Mat3::Identity()).cwiseAbs().maxCoeff() == 0.0;
     c.parent = l.parent;
     c.mass = l.inertia.mass;
     c.com = l.inertia.com;
