@@ -3,6 +3,7 @@
 //
 //   semsafe-demo [--cell models/cells/dual_ur.json] [--seconds 6] [--level torque|velocity|both]
 //
+// Exit status: 0 when every filtered run kept every constraint, 3 when one did not, 1 on errors.
 // Scenario: the UR5e's task target lies inside the "laptop" on the table and the UR10e's target
 // sweeps through the UR5e's workspace, so the unfiltered controller drives into the obstacle, the
 // table and the other arm. For each run the demo reports the percentage of time steps that
@@ -133,6 +134,7 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "semsafe-demo: bad arguments\n");
     return 2;
   }
+  bool failed = false;
   try {
     const Cell cell = Cell::from_json_file(cell_path);
     std::printf("semsafe %s demo: cell '%s', %.1f s at 500 Hz on the built-in simulator (RK4, 4 kHz)\n", SEMSAFE_VERSION_STRING,
@@ -145,9 +147,16 @@ int main(int argc, char** argv) {
       const bool torque = lv == FilterLevel::kTorque;
       if ((torque && level == "velocity") || (!torque && level == "torque")) continue;
       report(torque ? "torque, no filter" : "velocity, no filter", run(cell, lv, false, seconds), false);
-      report(torque ? "torque, Geo-CBF" : "velocity, Geo-CBF", run(cell, lv, true, seconds), true);
+      const RunResult filtered = run(cell, lv, true, seconds);
+      report(torque ? "torque, Geo-CBF" : "velocity, Geo-CBF", filtered, true);
+      for (int c = 0; c < kNumBarrierCategories; ++c) failed = failed || filtered.violating[static_cast<std::size_t>(c)] > 0;
     }
     std::printf("\n  (step µs: the filter's own compute time per step, measured here; benchmarks in tests/bench are the record)\n");
+    if (failed) {
+      std::printf("FAIL: a filtered run violated a constraint\n");
+      return 3;
+    }
+    std::printf("OK: every filtered run kept every constraint\n");
   } catch (const std::exception& e) {
     std::fprintf(stderr, "semsafe-demo: error: %s\n", e.what());
     return 1;

@@ -54,3 +54,7 @@ foreach(d IN LISTS _test_dirs)
     add_subdirectory(${d})
   endif()
 endforeach()
+
+# The main job's demo, short: every filtered run must keep every constraint (exit status 0).
+add_test(NAME demo_smoke COMMAND semsafe-demo --cell ${PROJECT_SOURCE_DIR}/models/cells/dual_ur.json --seconds 2)
+set_tests_properties(demo_smoke PROPERTIES LABELS "demo" TIMEOUT 300 PASS_REGULAR_EXPRESSION "OK: every filtered run")
