@@ -12,20 +12,55 @@ namespace {
 
 using namespace semsafe;
 
-void filter_step(benchmark::State& st, FilterLevel level) {
-  static const Cell cell = semsafe::testing::dual_cell();
+// A cell of `arms` arms: the paper's pair, repeated along y every 1.5 m.
+Cell scaled_cell(int arms) {
+  const Cell base = semsafe::testing::dual_cell();
+  if (arms == 2) return base;
+  Cell c = base;
+  c.robots.clear();
+  for (int k = 0; k < arms; ++k) {
+    CellRobot r = base.robots[static_cast<std::size_t>(k % 2)];
+    Iso3 pose = r.model.base();
+    pose.translation().y() += 1.5 * (k / 2);
+    r.model = r.model.with_base(pose);
+    r.name += "_" + std::to_string(k);
+    c.robots.push_back(std::move(r));
+  }
+  return c;
+}
+
+// The standard environment plus `extra` small boxes on the table (each adds rows per body).
+Environment scaled_environment(int extra) {
+  Environment env = semsafe::testing::cell_environment();
+  for (int k = 0; k < extra; ++k) {
+    std::vector<geometry::Vec3> v;
+    const double x = -0.6 + 0.3 * (k % 8), y = -0.9 + 0.25 * (k / 8);
+    for (int i = 0; i < 8; ++i) v.emplace_back(x + ((i & 1) ? 0.03 : -0.03), y + ((i & 2) ? 0.03 : -0.03), (i & 4) ? 0.05 : 0.0);
+    env.obstacles.push_back(geometry::ConvexPolytope::from_vertices(v));
+    env.obstacle_names.push_back("box" + std::to_string(k));
+  }
+  return env;
+}
+
+void filter_step(benchmark::State& st, FilterLevel level, int arms, int extra_obstacles) {
+  const Cell cell = scaled_cell(arms);
   FilterSettings s;
-  CellFilter f(cell, level, s, semsafe::testing::cell_environment());
+  s.max_rows = 4096;
+  CellFilter f(cell, level, s, scaled_environment(extra_obstacles));
   semsafe::testing::Plant plant(cell, level, s.period_s);
-  plant.q.resize(12);
-  plant.q << 0.0, -1.6, 1.6, -1.6, -1.6, 0.0, 0.0, -1.6, 1.6, -1.6, -1.6, 0.0;
-  plant.qd = Eigen::VectorXd::Zero(12);
+  const int n = f.dof();
+  plant.q.resize(n);
+  for (int a = 0; a < arms; ++a) plant.q.segment(6 * a, 6) << 0.0, -1.6, 1.6, -1.6, -1.6, 0.0;
+  plant.qd = Eigen::VectorXd::Zero(n);
   const Eigen::VectorXd q0 = plant.q;
   Nominal nom;
-  nom.targets.resize(2);
-  nom.targets[0] = {true, Vec3(0.55, 0.35, 0.05), Mat3::Identity(), Vec3::Zero(), Vec3::Zero()};  // onto the laptop
-  nom.targets[1] = {true, Vec3(0.35, 0.0, 0.35), Mat3::Identity(), Vec3::Zero(), Vec3::Zero()};   // towards the UR5e
-  Eigen::VectorXd cmd(12);
+  nom.targets.resize(static_cast<std::size_t>(arms));
+  for (int a = 0; a < arms; ++a) {
+    const double y = 1.5 * (a / 2);
+    nom.targets[static_cast<std::size_t>(a)] = a % 2 == 0 ? TaskTarget{true, Vec3(0.55, 0.35 + y, 0.05), Mat3::Identity(), Vec3::Zero(), Vec3::Zero()}  // onto the laptop
+                                                          : TaskTarget{true, Vec3(0.35, y, 0.35), Mat3::Identity(), Vec3::Zero(), Vec3::Zero()};  // towards the other arm
+  }
+  Eigen::VectorXd cmd(n);
   std::vector<double> samples;
   samples.reserve(1 << 22);
   double rows = 0, iters = 0, active = 0;
@@ -57,8 +92,15 @@ void filter_step(benchmark::State& st, FilterLevel level) {
   st.counters["active_rows"] = active / static_cast<double>(k);
 }
 
-BENCHMARK_CAPTURE(filter_step, velocity, FilterLevel::kVelocity)->Name("filter/velocity/dual_ur")->UseManualTime()->Unit(benchmark::kMicrosecond);
-BENCHMARK_CAPTURE(filter_step, torque, FilterLevel::kTorque)->Name("filter/torque/dual_ur")->UseManualTime()->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(filter_step, velocity, FilterLevel::kVelocity, 2, 0)->Name("filter/velocity/dual_ur")->UseManualTime()->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(filter_step, torque, FilterLevel::kTorque, 2, 0)->Name("filter/torque/dual_ur")->UseManualTime()->Unit(benchmark::kMicrosecond);
+// rows: extra obstacles add 3 rows per moving body each (≈ 36 rows per obstacle for the pair)
+BENCHMARK_CAPTURE(filter_step, rows_500, FilterLevel::kTorque, 2, 8)->Name("filter/torque/dual_ur/rows=500")->UseManualTime()->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(filter_step, rows_1000, FilterLevel::kTorque, 2, 22)->Name("filter/torque/dual_ur/rows=1000")->UseManualTime()->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(filter_step, rows_2000, FilterLevel::kTorque, 2, 50)->Name("filter/torque/dual_ur/rows=2000")->UseManualTime()->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(filter_step, arms_2, FilterLevel::kTorque, 2, 0)->Name("filter/torque/arms=2")->UseManualTime()->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(filter_step, arms_4, FilterLevel::kTorque, 4, 0)->Name("filter/torque/arms=4")->UseManualTime()->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(filter_step, arms_8, FilterLevel::kTorque, 8, 0)->Name("filter/torque/arms=8")->UseManualTime()->Unit(benchmark::kMicrosecond);
 
 }  // namespace
 
