@@ -28,6 +28,7 @@ constexpr const char* kProjectVersionString = SEMSAFE_VERSION_STRING;
 #include <new>
 #include <optional>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include "semsafe/error.hpp"
@@ -117,6 +118,17 @@ semsafe_status_t guarded(char* buf, std::size_t cap, char* buf2, std::size_t cap
   return st;
 }
 
+// Decimal text of an integer. (Not std::to_string: its libstdc++ implementation instantiates
+// function-local statics with default visibility and STB_GNU_UNIQUE binding, which would be
+// exported from libsemsafe.so despite -fvisibility=hidden; tests/capi/check_exports.cmake checks.)
+template <class T>
+std::string num(T v) {
+  char buf[32];
+  if constexpr (std::is_signed_v<T>) std::snprintf(buf, sizeof buf, "%lld", static_cast<long long>(v));
+  else std::snprintf(buf, sizeof buf, "%llu", static_cast<unsigned long long>(v));
+  return buf;
+}
+
 [[noreturn]] void fail(semsafe_status_t st, std::string msg) { throw CapiError{st, std::move(msg)}; }
 
 bool finite3(const double* v) { return std::isfinite(v[0]) && std::isfinite(v[1]) && std::isfinite(v[2]); }
@@ -127,15 +139,15 @@ std::string c_str_or(const char* s, const std::string& fallback) { return (s != 
 
 // --- handle types ------------------------------------------------------------------------------
 
-struct semsafe_model_t {
+struct ModelHandle {
   semsafe::Model model;
 };
 
-struct semsafe_cell_t {
+struct CellHandle {
   semsafe::Cell cell;
 };
 
-struct semsafe_filter_t {
+struct FilterHandle {
   semsafe::CellFilter filter;
   std::size_t n = 0, arms = 0;
   std::size_t max_obstacles = 0, max_moving = 0;
@@ -148,7 +160,7 @@ struct semsafe_filter_t {
   uint64_t steps = 0, rejected = 0;
   char last_error[kErrorCapacity] = {0};
 
-  explicit semsafe_filter_t(semsafe::CellFilter f) : filter(std::move(f)) {
+  explicit FilterHandle(semsafe::CellFilter f) : filter(std::move(f)) {
     const semsafe::Cell& c = filter.cell();
     n = static_cast<std::size_t>(filter.dof());
     arms = c.robots.size();
@@ -186,14 +198,14 @@ struct semsafe_filter_t {
   }
 };
 
-struct semsafe_sim_t {
+struct SimHandle {
   semsafe::sim::CellSimulator sim;
   std::size_t n = 0;
   std::vector<std::size_t> offset, dof;
   std::vector<double> qmin, qmax;
   char last_error[kErrorCapacity] = {0};
 
-  explicit semsafe_sim_t(semsafe::sim::CellSimulator s) : sim(std::move(s)) {
+  explicit SimHandle(semsafe::sim::CellSimulator s) : sim(std::move(s)) {
     for (int a = 0; a < sim.arm_count(); ++a) {
       offset.push_back(n);
       dof.push_back(static_cast<std::size_t>(sim.dof(a)));
@@ -218,12 +230,25 @@ struct semsafe_sim_t {
   }
 };
 
+// The opaque C handle types are only declared in this translation unit (never defined), so that
+// their debug information, which abidw reads for the ABI check, stays opaque; the objects behind
+// them are the *Handle types above, reached through these casts.
+#define SEMSAFE_HANDLE_CASTS(c_type, cpp_type)                                                    \
+  [[maybe_unused]] inline cpp_type* H(c_type* p) noexcept { return reinterpret_cast<cpp_type*>(p); } \
+  [[maybe_unused]] inline const cpp_type* H(const c_type* p) noexcept { return reinterpret_cast<const cpp_type*>(p); } \
+  [[maybe_unused]] inline c_type* C(cpp_type* p) noexcept { return reinterpret_cast<c_type*>(p); }
+SEMSAFE_HANDLE_CASTS(semsafe_model_t, ModelHandle)
+SEMSAFE_HANDLE_CASTS(semsafe_cell_t, CellHandle)
+SEMSAFE_HANDLE_CASTS(semsafe_filter_t, FilterHandle)
+SEMSAFE_HANDLE_CASTS(semsafe_sim_t, SimHandle)
+#undef SEMSAFE_HANDLE_CASTS
+
 namespace {
 
 semsafe::FilterSettings convert(const semsafe_filter_settings_t& in) {
   if (in.struct_size < kFilterSettingsV1)
-    fail(SEMSAFE_ERR_INVALID_ARGUMENT, "settings.struct_size " + std::to_string(in.struct_size) +
-                                           " is smaller than the oldest layout (" + std::to_string(kFilterSettingsV1) +
+    fail(SEMSAFE_ERR_INVALID_ARGUMENT, "settings.struct_size " + num(in.struct_size) +
+                                           " is smaller than the oldest layout (" + num(kFilterSettingsV1) +
                                            "); fill it with semsafe_filter_settings_default()");
   const double reals[] = {in.period_s, in.margin_self_m, in.margin_env_m, in.soft_rho, in.soft_activation,
                           in.w_translation, in.w_rotation, in.w_joint, in.regularization, in.kp_task,
@@ -252,9 +277,9 @@ semsafe::FilterSettings convert(const semsafe_filter_settings_t& in) {
   for (int c = 0; c < SEMSAFE_CATEGORY_COUNT; ++c) {
     const semsafe_class_k_t& k = in.class_k[c];
     if (!std::isfinite(k.gamma) || !std::isfinite(k.gamma1) || !std::isfinite(k.gamma2))
-      fail(SEMSAFE_ERR_NOT_FINITE, "settings.class_k[" + std::to_string(c) + "] is not finite");
+      fail(SEMSAFE_ERR_NOT_FINITE, "settings.class_k[" + num(c) + "] is not finite");
     if (k.gamma < 0 || k.gamma1 < 0 || k.gamma2 < 0)
-      fail(SEMSAFE_ERR_INVALID_ARGUMENT, "settings.class_k[" + std::to_string(c) + "] has a negative gain");
+      fail(SEMSAFE_ERR_INVALID_ARGUMENT, "settings.class_k[" + num(c) + "] has a negative gain");
     s.class_k[static_cast<std::size_t>(c)] = semsafe::ClassK{k.gamma, k.gamma1, k.gamma2};
   }
   s.soft_rho = in.soft_rho;
@@ -277,8 +302,8 @@ semsafe::FilterSettings convert(const semsafe_filter_settings_t& in) {
 
 semsafe::Environment convert(const semsafe_environment_t& in, std::size_t max_obstacles, std::size_t max_moving) {
   if (in.struct_size < kEnvironmentV1)
-    fail(SEMSAFE_ERR_INVALID_ARGUMENT, "environment.struct_size " + std::to_string(in.struct_size) +
-                                           " is smaller than the oldest layout (" + std::to_string(kEnvironmentV1) +
+    fail(SEMSAFE_ERR_INVALID_ARGUMENT, "environment.struct_size " + num(in.struct_size) +
+                                           " is smaller than the oldest layout (" + num(kEnvironmentV1) +
                                            "); fill it with semsafe_environment_default()");
   semsafe::Environment env;
   env.table = in.table != 0;
@@ -287,26 +312,26 @@ semsafe::Environment convert(const semsafe_environment_t& in, std::size_t max_ob
     fail(SEMSAFE_ERR_NOT_FINITE, "environment.workspace_min/max is not finite");
   for (int i = 0; i < 3; ++i)
     if (in.workspace_min[i] >= in.workspace_max[i])
-      fail(SEMSAFE_ERR_INVALID_ARGUMENT, "environment.workspace_min[" + std::to_string(i) + "] >= workspace_max");
+      fail(SEMSAFE_ERR_INVALID_ARGUMENT, "environment.workspace_min[" + num(i) + "] >= workspace_max");
   env.workspace_min = semsafe::Vec3(in.workspace_min[0], in.workspace_min[1], in.workspace_min[2]);
   env.workspace_max = semsafe::Vec3(in.workspace_max[0], in.workspace_max[1], in.workspace_max[2]);
   if (in.obstacle_count > max_obstacles)
-    fail(SEMSAFE_ERR_CAPACITY, std::to_string(in.obstacle_count) + " obstacles exceed settings.max_obstacles = " +
-                                   std::to_string(max_obstacles));
+    fail(SEMSAFE_ERR_CAPACITY, num(in.obstacle_count) + " obstacles exceed settings.max_obstacles = " +
+                                   num(max_obstacles));
   if (in.moving_count > max_moving)
-    fail(SEMSAFE_ERR_CAPACITY, std::to_string(in.moving_count) + " moving spheres exceed settings.max_moving_obstacles = " +
-                                   std::to_string(max_moving));
+    fail(SEMSAFE_ERR_CAPACITY, num(in.moving_count) + " moving spheres exceed settings.max_moving_obstacles = " +
+                                   num(max_moving));
   if (in.obstacle_count > 0 && in.obstacles == nullptr) fail(SEMSAFE_ERR_NULL_ARGUMENT, "environment.obstacles is NULL");
   if (in.moving_count > 0 && in.moving == nullptr) fail(SEMSAFE_ERR_NULL_ARGUMENT, "environment.moving is NULL");
   for (std::size_t i = 0; i < in.obstacle_count; ++i) {
     const semsafe_obstacle_t& o = in.obstacles[i];
-    const std::string name = c_str_or(o.name, "obstacle" + std::to_string(i));
-    const std::string where = "environment.obstacles[" + std::to_string(i) + "] ('" + name + "')";
+    const std::string name = c_str_or(o.name, "obstacle" + num(i));
+    const std::string where = "environment.obstacles[" + num(i) + "] ('" + name + "')";
     if (o.vertices == nullptr) fail(SEMSAFE_ERR_NULL_ARGUMENT, where + ".vertices is NULL");
     if (o.vertex_count < 4) fail(SEMSAFE_ERR_INVALID_ARGUMENT, where + " needs at least 4 vertices");
     std::vector<semsafe::Vec3> pts(o.vertex_count);
     for (std::size_t v = 0; v < o.vertex_count; ++v) {
-      if (!finite3(o.vertices + 3 * v)) fail(SEMSAFE_ERR_NOT_FINITE, where + " vertex " + std::to_string(v) + " is not finite");
+      if (!finite3(o.vertices + 3 * v)) fail(SEMSAFE_ERR_NOT_FINITE, where + " vertex " + num(v) + " is not finite");
       pts[v] = semsafe::Vec3(o.vertices[3 * v], o.vertices[3 * v + 1], o.vertices[3 * v + 2]);
     }
     try {
@@ -318,8 +343,8 @@ semsafe::Environment convert(const semsafe_environment_t& in, std::size_t max_ob
   }
   for (std::size_t i = 0; i < in.moving_count; ++i) {
     const semsafe_moving_sphere_t& m = in.moving[i];
-    const std::string name = c_str_or(m.name, "moving" + std::to_string(i));
-    const std::string where = "environment.moving[" + std::to_string(i) + "] ('" + name + "')";
+    const std::string name = c_str_or(m.name, "moving" + num(i));
+    const std::string where = "environment.moving[" + num(i) + "] ('" + name + "')";
     if (!finite3(m.center) || !finite3(m.velocity) || !std::isfinite(m.radius)) fail(SEMSAFE_ERR_NOT_FINITE, where + " is not finite");
     if (m.radius <= 0.0) fail(SEMSAFE_ERR_INVALID_ARGUMENT, where + ".radius must be > 0");
     semsafe::MovingObstacle mo;
@@ -336,8 +361,8 @@ semsafe::UrdfOptions convert(const semsafe_urdf_options_t* in) {
   semsafe::UrdfOptions o;
   if (in == nullptr) return o;
   if (in->struct_size < kUrdfOptionsV1)
-    fail(SEMSAFE_ERR_INVALID_ARGUMENT, "urdf options.struct_size " + std::to_string(in->struct_size) +
-                                           " is smaller than the oldest layout (" + std::to_string(kUrdfOptionsV1) + ")");
+    fail(SEMSAFE_ERR_INVALID_ARGUMENT, "urdf options.struct_size " + num(in->struct_size) +
+                                           " is smaller than the oldest layout (" + num(kUrdfOptionsV1) + ")");
   if (!std::isfinite(in->acceleration_limit) || !std::isfinite(in->armature))
     fail(SEMSAFE_ERR_NOT_FINITE, "urdf options: acceleration_limit/armature is not finite");
   if (in->acceleration_limit <= 0.0) fail(SEMSAFE_ERR_INVALID_ARGUMENT, "urdf options: acceleration_limit must be > 0");
@@ -353,7 +378,7 @@ semsafe_status_t load_model(semsafe_model_t** out, char* err, std::size_t err_le
   if (out != nullptr) *out = nullptr;
   return guarded(err, err_len, nullptr, 0, [&] {
     if (out == nullptr) fail(SEMSAFE_ERR_NULL_ARGUMENT, "out is NULL");
-    *out = new semsafe_model_t{make()};
+    *out = C(new ModelHandle{make()});
   });
 }
 
@@ -442,15 +467,16 @@ semsafe_status_t semsafe_model_load_urdf_string(const char* xml, const semsafe_u
   });
 }
 
-void semsafe_model_destroy(semsafe_model_t* model) { delete model; }
+void semsafe_model_destroy(semsafe_model_t* model) { delete H(model); }
 
-semsafe_status_t semsafe_model_dof(const semsafe_model_t* model, size_t* dof) {
+semsafe_status_t semsafe_model_dof(const semsafe_model_t* model_, size_t* dof) {
+  auto* model = H(model_);
   if (model == nullptr || dof == nullptr) return SEMSAFE_ERR_NULL_ARGUMENT;
   *dof = static_cast<size_t>(model->model.dof());
   return SEMSAFE_OK;
 }
 
-const char* semsafe_model_name(const semsafe_model_t* model) { return model == nullptr ? "" : model->model.name().c_str(); }
+const char* semsafe_model_name(const semsafe_model_t* model) { return model == nullptr ? "" : H(model)->model.name().c_str(); }
 
 // --- cells ---------------------------------------------------------------------------------------
 
@@ -459,12 +485,13 @@ semsafe_status_t semsafe_cell_load_file(const char* path, semsafe_cell_t** out, 
   return guarded(err, err_len, nullptr, 0, [&] {
     if (path == nullptr) fail(SEMSAFE_ERR_NULL_ARGUMENT, "path is NULL");
     if (out == nullptr) fail(SEMSAFE_ERR_NULL_ARGUMENT, "out is NULL");
-    *out = new semsafe_cell_t{semsafe::Cell::from_json_file(path)};
+    *out = C(new CellHandle{semsafe::Cell::from_json_file(path)});
   });
 }
 
-semsafe_status_t semsafe_cell_from_model(const semsafe_model_t* model, double table_height, semsafe_cell_t** out,
+semsafe_status_t semsafe_cell_from_model(const semsafe_model_t* model_, double table_height, semsafe_cell_t** out,
                                          char* err, size_t err_len) {
+  auto* model = H(model_);
   if (out != nullptr) *out = nullptr;
   return guarded(err, err_len, nullptr, 0, [&] {
     if (model == nullptr) fail(SEMSAFE_ERR_NULL_ARGUMENT, "model is NULL");
@@ -474,25 +501,28 @@ semsafe_status_t semsafe_cell_from_model(const semsafe_model_t* model, double ta
     c.name = model->model.name();
     c.table_height = table_height;
     c.robots.push_back(semsafe::CellRobot{model->model.name(), "single", model->model, ""});
-    *out = new semsafe_cell_t{std::move(c)};
+    *out = C(new CellHandle{std::move(c)});
   });
 }
 
-void semsafe_cell_destroy(semsafe_cell_t* cell) { delete cell; }
+void semsafe_cell_destroy(semsafe_cell_t* cell) { delete H(cell); }
 
-semsafe_status_t semsafe_cell_dof(const semsafe_cell_t* cell, size_t* dof) {
+semsafe_status_t semsafe_cell_dof(const semsafe_cell_t* cell_, size_t* dof) {
+  auto* cell = H(cell_);
   if (cell == nullptr || dof == nullptr) return SEMSAFE_ERR_NULL_ARGUMENT;
   *dof = static_cast<size_t>(cell->cell.total_dof());
   return SEMSAFE_OK;
 }
 
-semsafe_status_t semsafe_cell_arm_count(const semsafe_cell_t* cell, size_t* arms) {
+semsafe_status_t semsafe_cell_arm_count(const semsafe_cell_t* cell_, size_t* arms) {
+  auto* cell = H(cell_);
   if (cell == nullptr || arms == nullptr) return SEMSAFE_ERR_NULL_ARGUMENT;
   *arms = cell->cell.robots.size();
   return SEMSAFE_OK;
 }
 
-semsafe_status_t semsafe_cell_arm_info(const semsafe_cell_t* cell, size_t arm, size_t* dof, size_t* offset) {
+semsafe_status_t semsafe_cell_arm_info(const semsafe_cell_t* cell_, size_t arm, size_t* dof, size_t* offset) {
+  auto* cell = H(cell_);
   if (cell == nullptr) return SEMSAFE_ERR_NULL_ARGUMENT;
   if (arm >= cell->cell.robots.size()) return SEMSAFE_ERR_INVALID_ARGUMENT;
   size_t o = 0;
@@ -502,13 +532,15 @@ semsafe_status_t semsafe_cell_arm_info(const semsafe_cell_t* cell, size_t arm, s
   return SEMSAFE_OK;
 }
 
-const char* semsafe_cell_arm_name(const semsafe_cell_t* cell, size_t arm) {
+const char* semsafe_cell_arm_name(const semsafe_cell_t* cell_, size_t arm) {
+  auto* cell = H(cell_);
   if (cell == nullptr || arm >= cell->cell.robots.size()) return nullptr;
   return cell->cell.robots[arm].name.c_str();
 }
 
-semsafe_status_t semsafe_cell_joint_limits(const semsafe_cell_t* cell, double* position_min, double* position_max,
+semsafe_status_t semsafe_cell_joint_limits(const semsafe_cell_t* cell_, double* position_min, double* position_max,
                                            double* velocity_max, double* torque_max, size_t n) {
+  auto* cell = H(cell_);
   if (cell == nullptr) return SEMSAFE_ERR_NULL_ARGUMENT;
   if (n != static_cast<size_t>(cell->cell.total_dof())) return SEMSAFE_ERR_SIZE_MISMATCH;
   size_t i = 0;
@@ -570,15 +602,16 @@ void semsafe_environment_default(semsafe_environment_t* env) {
   }
 }
 
-semsafe_status_t semsafe_filter_create(const semsafe_cell_t* cell, semsafe_filter_level_t level,
+semsafe_status_t semsafe_filter_create(const semsafe_cell_t* cell_, semsafe_filter_level_t level,
                                        const semsafe_filter_settings_t* settings, const semsafe_environment_t* env,
                                        semsafe_filter_t** out, char* err, size_t err_len) {
+  auto* cell = H(cell_);
   if (out != nullptr) *out = nullptr;
   return guarded(err, err_len, nullptr, 0, [&] {
     if (cell == nullptr) fail(SEMSAFE_ERR_NULL_ARGUMENT, "cell is NULL");
     if (out == nullptr) fail(SEMSAFE_ERR_NULL_ARGUMENT, "out is NULL");
     if (level != SEMSAFE_LEVEL_VELOCITY && level != SEMSAFE_LEVEL_TORQUE)
-      fail(SEMSAFE_ERR_INVALID_ARGUMENT, "level " + std::to_string(static_cast<int>(level)) + " is not a semsafe_filter_level_t");
+      fail(SEMSAFE_ERR_INVALID_ARGUMENT, "level " + num(static_cast<int>(level)) + " is not a semsafe_filter_level_t");
     semsafe_filter_settings_t cs;
     semsafe_filter_settings_default(&cs);
     const semsafe_filter_settings_t& sin = settings != nullptr ? *settings : cs;
@@ -591,16 +624,17 @@ semsafe_status_t semsafe_filter_create(const semsafe_cell_t* cell, semsafe_filte
     semsafe::CellFilter f(cell->cell,
                           level == SEMSAFE_LEVEL_TORQUE ? semsafe::FilterLevel::kTorque : semsafe::FilterLevel::kVelocity,
                           s, std::move(e));
-    auto* h = new semsafe_filter_t(std::move(f));
+    auto* h = new FilterHandle(std::move(f));
     h->max_obstacles = max_obs;
     h->max_moving = max_mov;
-    *out = h;
+    *out = C(h);
   });
 }
 
-void semsafe_filter_destroy(semsafe_filter_t* filter) { delete filter; }
+void semsafe_filter_destroy(semsafe_filter_t* filter) { delete H(filter); }
 
-semsafe_status_t semsafe_filter_set_environment(semsafe_filter_t* f, const semsafe_environment_t* env) {
+semsafe_status_t semsafe_filter_set_environment(semsafe_filter_t* f_, const semsafe_environment_t* env) {
+  auto* f = H(f_);
   if (f == nullptr) return SEMSAFE_ERR_NULL_ARGUMENT;
   return guarded(f->last_error, sizeof f->last_error, nullptr, 0, [&] {
     if (env == nullptr) fail(SEMSAFE_ERR_NULL_ARGUMENT, "semsafe_filter_set_environment: env is NULL");
@@ -608,11 +642,13 @@ semsafe_status_t semsafe_filter_set_environment(semsafe_filter_t* f, const semsa
   });
 }
 
-const char* semsafe_filter_last_error(const semsafe_filter_t* f) {
+const char* semsafe_filter_last_error(const semsafe_filter_t* f_) {
+  auto* f = H(f_);
   return f == nullptr ? "semsafe_filter_last_error: filter is NULL" : f->last_error;
 }
 
-semsafe_status_t semsafe_filter_dof(const semsafe_filter_t* f, size_t* dof) {
+semsafe_status_t semsafe_filter_dof(const semsafe_filter_t* f_, size_t* dof) {
+  auto* f = H(f_);
   if (f == nullptr || dof == nullptr) return SEMSAFE_ERR_NULL_ARGUMENT;
   *dof = f->n;
   return SEMSAFE_OK;
@@ -635,8 +671,9 @@ void semsafe_task_target_set(semsafe_task_target_t* t, const double* position, c
   t->quaternion[0] = 1.0;
 }
 
-semsafe_status_t semsafe_filter_step(semsafe_filter_t* f, const double* q, const double* qd, size_t n,
+semsafe_status_t semsafe_filter_step(semsafe_filter_t* f_, const double* q, const double* qd, size_t n,
                                      const semsafe_nominal_t* nominal, double* command_out, size_t n_out) {
+  auto* f = H(f_);
   if (f == nullptr) return SEMSAFE_ERR_NULL_ARGUMENT;
   const size_t dof = f->n;
   if (command_out == nullptr) return f->reject(SEMSAFE_ERR_NULL_ARGUMENT, nullptr, 0, "command_out is NULL");
@@ -746,7 +783,8 @@ semsafe_status_t semsafe_filter_step(semsafe_filter_t* f, const double* q, const
   return SEMSAFE_OK;
 }
 
-semsafe_status_t semsafe_filter_get_diagnostics(const semsafe_filter_t* f, semsafe_diagnostics_t* out) {
+semsafe_status_t semsafe_filter_get_diagnostics(const semsafe_filter_t* f_, semsafe_diagnostics_t* out) {
+  auto* f = H(f_);
   if (f == nullptr || out == nullptr) return SEMSAFE_ERR_NULL_ARGUMENT;
   if (out->struct_size < kDiagnosticsV1) return SEMSAFE_ERR_INVALID_ARGUMENT;
   const semsafe::Diagnostics& d = f->filter.diagnostics();
@@ -771,19 +809,22 @@ semsafe_status_t semsafe_filter_get_diagnostics(const semsafe_filter_t* f, semsa
   return SEMSAFE_OK;
 }
 
-const char* semsafe_filter_active_row_name(const semsafe_filter_t* f, size_t k) {
+const char* semsafe_filter_active_row_name(const semsafe_filter_t* f_, size_t k) {
+  auto* f = H(f_);
   if (f == nullptr || f->steps == 0) return nullptr;
   const semsafe::Diagnostics& d = f->filter.diagnostics();
   if (k >= static_cast<size_t>(d.active_rows) || k >= d.active.size()) return nullptr;
   return f->filter.row_name(d.active[k]).c_str();
 }
 
-const char* semsafe_filter_row_name(const semsafe_filter_t* f, size_t row) {
+const char* semsafe_filter_row_name(const semsafe_filter_t* f_, size_t row) {
+  auto* f = H(f_);
   if (f == nullptr || f->steps == 0 || row >= static_cast<size_t>(f->filter.rows().size)) return nullptr;
   return f->filter.row_name(static_cast<int>(row)).c_str();
 }
 
-semsafe_status_t semsafe_filter_row_info(const semsafe_filter_t* f, size_t row, semsafe_category_t* category, double* h) {
+semsafe_status_t semsafe_filter_row_info(const semsafe_filter_t* f_, size_t row, semsafe_category_t* category, double* h) {
+  auto* f = H(f_);
   if (f == nullptr) return SEMSAFE_ERR_NULL_ARGUMENT;
   if (f->steps == 0) return SEMSAFE_ERR_WRONG_STATE;
   const semsafe::RowSet& rs = f->filter.rows();
@@ -793,7 +834,8 @@ semsafe_status_t semsafe_filter_row_info(const semsafe_filter_t* f, size_t row, 
   return SEMSAFE_OK;
 }
 
-semsafe_status_t semsafe_filter_nominal_command(const semsafe_filter_t* f, double* out, size_t n) {
+semsafe_status_t semsafe_filter_nominal_command(const semsafe_filter_t* f_, double* out, size_t n) {
+  auto* f = H(f_);
   if (f == nullptr || out == nullptr) return SEMSAFE_ERR_NULL_ARGUMENT;
   if (n != f->n) return SEMSAFE_ERR_SIZE_MISMATCH;
   if (f->steps == 0) return SEMSAFE_ERR_WRONG_STATE;
@@ -818,8 +860,9 @@ void semsafe_sim_settings_default(semsafe_sim_settings_t* out) {
   out->velocity_bandwidth_rad_s = a.velocity_bandwidth_rad_s;
 }
 
-semsafe_status_t semsafe_sim_create(const semsafe_cell_t* cell, const semsafe_sim_settings_t* settings, semsafe_sim_t** out,
+semsafe_status_t semsafe_sim_create(const semsafe_cell_t* cell_, const semsafe_sim_settings_t* settings, semsafe_sim_t** out,
                                     char* err, size_t err_len) {
+  auto* cell = H(cell_);
   if (out != nullptr) *out = nullptr;
   return guarded(err, err_len, nullptr, 0, [&] {
     if (cell == nullptr) fail(SEMSAFE_ERR_NULL_ARGUMENT, "cell is NULL");
@@ -828,16 +871,16 @@ semsafe_status_t semsafe_sim_create(const semsafe_cell_t* cell, const semsafe_si
     semsafe_sim_settings_default(&d);
     const semsafe_sim_settings_t& in = settings != nullptr ? *settings : d;
     if (in.struct_size < kSimSettingsV1)
-      fail(SEMSAFE_ERR_INVALID_ARGUMENT, "sim settings.struct_size " + std::to_string(in.struct_size) +
-                                             " is smaller than the oldest layout (" + std::to_string(kSimSettingsV1) + ")");
+      fail(SEMSAFE_ERR_INVALID_ARGUMENT, "sim settings.struct_size " + num(in.struct_size) +
+                                             " is smaller than the oldest layout (" + num(kSimSettingsV1) + ")");
     if (!std::isfinite(in.control_period_s) || !std::isfinite(in.max_substep_s) || !std::isfinite(in.velocity_bandwidth_rad_s))
       fail(SEMSAFE_ERR_NOT_FINITE, "sim settings: a period or bandwidth is not finite");
     if (in.control_period_s <= 0 || in.max_substep_s <= 0 || in.velocity_bandwidth_rad_s <= 0)
       fail(SEMSAFE_ERR_INVALID_ARGUMENT, "sim settings: periods and bandwidth must be > 0");
     if (in.integrator != SEMSAFE_INTEGRATOR_RK4 && in.integrator != SEMSAFE_INTEGRATOR_SEMI_IMPLICIT_EULER)
-      fail(SEMSAFE_ERR_INVALID_ARGUMENT, "sim settings: unknown integrator " + std::to_string(in.integrator));
+      fail(SEMSAFE_ERR_INVALID_ARGUMENT, "sim settings: unknown integrator " + num(in.integrator));
     if (in.actuation < SEMSAFE_ACTUATION_TORQUE || in.actuation > SEMSAFE_ACTUATION_POSITION)
-      fail(SEMSAFE_ERR_INVALID_ARGUMENT, "sim settings: unknown actuation " + std::to_string(in.actuation));
+      fail(SEMSAFE_ERR_INVALID_ARGUMENT, "sim settings: unknown actuation " + num(in.actuation));
     semsafe::sim::SimSettings s;
     s.control_period_s = in.control_period_s;
     s.max_substep_s = in.max_substep_s;
@@ -850,17 +893,19 @@ semsafe_status_t semsafe_sim_create(const semsafe_cell_t* cell, const semsafe_si
                                                           : semsafe::sim::ActuationMode::kPosition;
     a.velocity_bandwidth_rad_s = in.velocity_bandwidth_rad_s;
     std::vector<semsafe::sim::ArmSettings> arms(cell->cell.robots.size(), a);
-    *out = new semsafe_sim_t(semsafe::sim::CellSimulator(cell->cell, s, arms));
+    *out = C(new SimHandle(semsafe::sim::CellSimulator(cell->cell, s, arms)));
   });
 }
 
-void semsafe_sim_destroy(semsafe_sim_t* sim) { delete sim; }
+void semsafe_sim_destroy(semsafe_sim_t* sim) { delete H(sim); }
 
-const char* semsafe_sim_last_error(const semsafe_sim_t* sim) {
+const char* semsafe_sim_last_error(const semsafe_sim_t* sim_) {
+  auto* sim = H(sim_);
   return sim == nullptr ? "semsafe_sim_last_error: sim is NULL" : sim->last_error;
 }
 
-semsafe_status_t semsafe_sim_set_state(semsafe_sim_t* s, const double* q, const double* qd, size_t n) {
+semsafe_status_t semsafe_sim_set_state(semsafe_sim_t* s_, const double* q, const double* qd, size_t n) {
+  auto* s = H(s_);
   if (s == nullptr) return SEMSAFE_ERR_NULL_ARGUMENT;
   if (q == nullptr || qd == nullptr) return s->error(SEMSAFE_ERR_NULL_ARGUMENT, "semsafe_sim_set_state: q or qd is NULL");
   if (n != s->n) return s->error(SEMSAFE_ERR_SIZE_MISMATCH, "semsafe_sim_set_state: n = %zu, the cell has %zu joints", n, s->n);
@@ -881,7 +926,8 @@ semsafe_status_t semsafe_sim_set_state(semsafe_sim_t* s, const double* q, const 
   return s->ok();
 }
 
-semsafe_status_t semsafe_sim_get_state(const semsafe_sim_t* s, double* q, double* qd, size_t n) {
+semsafe_status_t semsafe_sim_get_state(const semsafe_sim_t* s_, double* q, double* qd, size_t n) {
+  auto* s = H(s_);
   if (s == nullptr) return SEMSAFE_ERR_NULL_ARGUMENT;
   if (n != s->n) return SEMSAFE_ERR_SIZE_MISMATCH;
   for (size_t a = 0; a < s->dof.size(); ++a)
@@ -892,7 +938,8 @@ semsafe_status_t semsafe_sim_get_state(const semsafe_sim_t* s, double* q, double
   return SEMSAFE_OK;
 }
 
-semsafe_status_t semsafe_sim_set_command(semsafe_sim_t* s, const double* u, size_t n) {
+semsafe_status_t semsafe_sim_set_command(semsafe_sim_t* s_, const double* u, size_t n) {
+  auto* s = H(s_);
   if (s == nullptr) return SEMSAFE_ERR_NULL_ARGUMENT;
   if (u == nullptr) return s->error(SEMSAFE_ERR_NULL_ARGUMENT, "semsafe_sim_set_command: command is NULL");
   if (n != s->n) return s->error(SEMSAFE_ERR_SIZE_MISMATCH, "semsafe_sim_set_command: n = %zu, the cell has %zu joints", n, s->n);
@@ -913,7 +960,8 @@ semsafe_status_t semsafe_sim_set_command(semsafe_sim_t* s, const double* u, size
   return s->ok();
 }
 
-semsafe_status_t semsafe_sim_step(semsafe_sim_t* s, double period_s) {
+semsafe_status_t semsafe_sim_step(semsafe_sim_t* s_, double period_s) {
+  auto* s = H(s_);
   if (s == nullptr) return SEMSAFE_ERR_NULL_ARGUMENT;
   if (!std::isfinite(period_s)) return s->error(SEMSAFE_ERR_NOT_FINITE, "semsafe_sim_step: period_s is not finite");
   if (period_s < 0.0) return s->error(SEMSAFE_ERR_INVALID_ARGUMENT, "semsafe_sim_step: period_s = %g must be >= 0", period_s);
@@ -924,13 +972,15 @@ semsafe_status_t semsafe_sim_step(semsafe_sim_t* s, double period_s) {
   return s->ok();
 }
 
-semsafe_status_t semsafe_sim_time(const semsafe_sim_t* s, double* t) {
+semsafe_status_t semsafe_sim_time(const semsafe_sim_t* s_, double* t) {
+  auto* s = H(s_);
   if (s == nullptr || t == nullptr) return SEMSAFE_ERR_NULL_ARGUMENT;
   *t = s->sim.time();
   return SEMSAFE_OK;
 }
 
-semsafe_status_t semsafe_sim_tcp_pose(const semsafe_sim_t* s, size_t arm, double* position, double* rotation) {
+semsafe_status_t semsafe_sim_tcp_pose(const semsafe_sim_t* s_, size_t arm, double* position, double* rotation) {
+  auto* s = H(s_);
   if (s == nullptr) return SEMSAFE_ERR_NULL_ARGUMENT;
   if (arm >= s->dof.size()) return SEMSAFE_ERR_INVALID_ARGUMENT;
   const semsafe::Iso3 T = s->sim.tcp_pose(static_cast<int>(arm));
@@ -942,7 +992,8 @@ semsafe_status_t semsafe_sim_tcp_pose(const semsafe_sim_t* s, size_t arm, double
   return SEMSAFE_OK;
 }
 
-semsafe_status_t semsafe_sim_events(const semsafe_sim_t* s, size_t arm, uint32_t* accumulated) {
+semsafe_status_t semsafe_sim_events(const semsafe_sim_t* s_, size_t arm, uint32_t* accumulated) {
+  auto* s = H(s_);
   if (s == nullptr || accumulated == nullptr) return SEMSAFE_ERR_NULL_ARGUMENT;
   if (arm >= s->dof.size()) return SEMSAFE_ERR_INVALID_ARGUMENT;
   *accumulated = s->sim.events(static_cast<int>(arm)).accumulated;

@@ -1,0 +1,78 @@
+# Tests of the C ABI (capi/semsafe.h) through the shared library libsemsafe.so, not the core:
+#   test_capi_c        C99 program: the header's bad-input table, torque closed loop (filter + sim)
+#   test_capi          gtest: zero allocations through the ABI, struct_size versioning, velocity loop, ...
+#   capi_exports       nm -D: only semsafe_* symbols exported, and every SEMSAFE_API function of the header
+#   capi_abi           abidiff against the baseline capi/semsafe.abi (fails on an incompatible change)
+#   python_binding     pytest of bindings/python against this build's library (skipped without pytest)
+set(_models ${PROJECT_SOURCE_DIR}/models)
+
+add_executable(test_capi_c test_capi_c.c)
+set_target_properties(test_capi_c PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
+target_compile_options(test_capi_c PRIVATE ${SEMSAFE_WARNING_FLAGS})
+target_compile_definitions(test_capi_c PRIVATE SEMSAFE_TEST_MODELS_DIR="${_models}")
+target_link_libraries(test_capi_c PRIVATE semsafe m)
+add_test(NAME test_capi_c COMMAND test_capi_c)
+set_tests_properties(test_capi_c PROPERTIES LABELS "capi" TIMEOUT 600)
+
+# The malloc interposer is linked into the executable so that it also counts what libsemsafe.so
+# allocates (its malloc calls resolve to the executable's definitions).
+add_executable(test_capi test_capi.cpp ${PROJECT_SOURCE_DIR}/tests/support/alloc_counter.cpp)
+target_include_directories(test_capi PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
+target_compile_options(test_capi PRIVATE ${SEMSAFE_WARNING_FLAGS})
+target_compile_definitions(test_capi PRIVATE SEMSAFE_TEST_MODELS_DIR="${_models}")
+target_link_libraries(test_capi PRIVATE semsafe GTest::gtest GTest::gtest_main)
+add_test(NAME test_capi COMMAND test_capi --gtest_brief=1)
+set_tests_properties(test_capi PROPERTIES LABELS "capi" TIMEOUT 600)
+
+add_test(NAME capi_exports COMMAND ${CMAKE_COMMAND} -DLIB=$<TARGET_FILE:semsafe>
+  -DHEADER=${PROJECT_SOURCE_DIR}/capi/semsafe.h -P ${CMAKE_CURRENT_SOURCE_DIR}/check_exports.cmake)
+set_tests_properties(capi_exports PROPERTIES LABELS "capi")
+
+# ABI check. The shipped library is built without debug information, which abigail needs for
+# types; semsafe_abi_probe is the same translation unit (capi/*.cpp, same flags, same core, same
+# SONAME) built with -g, so its ABI is the shipped one.
+find_program(ABIDW abidw)
+find_program(ABIDIFF abidiff)
+if(ABIDW AND ABIDIFF)
+  add_library(semsafe_abi_probe SHARED ${SEMSAFE_CAPI_SOURCES})
+  target_include_directories(semsafe_abi_probe PRIVATE ${PROJECT_SOURCE_DIR}/capi)
+  target_link_libraries(semsafe_abi_probe PRIVATE semsafe_core)
+  target_link_options(semsafe_abi_probe PRIVATE -Wl,--exclude-libs,ALL -Wl,--no-undefined)
+  target_compile_options(semsafe_abi_probe PRIVATE ${SEMSAFE_WARNING_FLAGS} -g)
+  target_compile_definitions(semsafe_abi_probe PRIVATE SEMSAFE_BUILDING_LIBRARY)
+  set_target_properties(semsafe_abi_probe PROPERTIES OUTPUT_NAME semsafe
+    LIBRARY_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/abi
+    VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})
+  set(_abi_args -DABIDW=${ABIDW} -DABIDIFF=${ABIDIFF} -DLIB=$<TARGET_FILE:semsafe_abi_probe>
+    -DHEADERS=${PROJECT_SOURCE_DIR}/capi -DBASELINE=${PROJECT_SOURCE_DIR}/capi/semsafe.abi
+    -DCURRENT=${CMAKE_CURRENT_BINARY_DIR}/semsafe.current.abi)
+  add_test(NAME capi_abi COMMAND ${CMAKE_COMMAND} ${_abi_args} -P ${CMAKE_CURRENT_SOURCE_DIR}/check_abi.cmake)
+  set_tests_properties(capi_abi PROPERTIES LABELS "capi")
+  # Deliberate baseline update (after an intended, reviewed ABI change): see capi/README.md.
+  add_custom_target(semsafe_update_abi_baseline
+    COMMAND ${CMAKE_COMMAND} ${_abi_args} -DUPDATE=ON -P ${CMAKE_CURRENT_SOURCE_DIR}/check_abi.cmake
+    DEPENDS semsafe_abi_probe VERBATIM)
+else()
+  message(STATUS "abidw/abidiff not found (Debian: abigail-tools): capi_abi test not added")
+endif()
+
+# Python binding tests: Debian's /usr/bin/python3 (numpy, pytest from Debian packages), not the
+# first python3 on PATH; exit code 77 (pytest missing) shows as skipped.
+set(SEMSAFE_PYTHON /usr/bin/python3 CACHE FILEPATH "Python interpreter for the binding tests")
+if(EXISTS ${SEMSAFE_PYTHON})
+  add_test(NAME python_binding COMMAND ${SEMSAFE_PYTHON} ${PROJECT_SOURCE_DIR}/bindings/python/tests/run_tests.py)
+  set_tests_properties(python_binding PROPERTIES LABELS "capi;python" SKIP_RETURN_CODE 77 TIMEOUT 600
+    ENVIRONMENT "SEMSAFE_LIBRARY=$<TARGET_FILE:semsafe>;SEMSAFE_MODELS_DIR=${_models};PYTHONDONTWRITEBYTECODE=1")
+  add_test(NAME python_example COMMAND ${SEMSAFE_PYTHON} ${PROJECT_SOURCE_DIR}/examples/python_filter.py --steps 250)
+  set_tests_properties(python_example PROPERTIES LABELS "capi;python;examples" SKIP_RETURN_CODE 77 TIMEOUT 600
+    ENVIRONMENT "SEMSAFE_LIBRARY=$<TARGET_FILE:semsafe>;SEMSAFE_MODELS_DIR=${_models};PYTHONPATH=${PROJECT_SOURCE_DIR}/bindings/python;PYTHONDONTWRITEBYTECODE=1")
+endif()
+
+# The C example, built against the build tree's library (the install test builds it again
+# against the installed package).
+add_executable(c_filter_loop ${PROJECT_SOURCE_DIR}/examples/c_filter_loop.c)
+set_target_properties(c_filter_loop PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
+target_compile_options(c_filter_loop PRIVATE ${SEMSAFE_WARNING_FLAGS})
+target_link_libraries(c_filter_loop PRIVATE semsafe m)
+add_test(NAME example_c_filter_loop COMMAND c_filter_loop ${_models}/cells/dual_ur.json 500)
+set_tests_properties(example_c_filter_loop PROPERTIES LABELS "capi;examples" TIMEOUT 600)
