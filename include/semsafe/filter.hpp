@@ -19,6 +19,7 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <array>
+#include <limits>
 #include <memory>
 #include <span>
 #include <string>
@@ -73,6 +74,9 @@ struct FilterSettings {
   // Torque level: rows closer than this [m] get the exact drift term (witness sliding, normal
   // turning) by a directional difference; farther rows, far from active, keep the point term.
   double exact_drift_distance_m = 0.25;
+  // Torque level: bound on each component of the operational (TCP) force the command produces,
+  // F = J̄ᵀ(Γ − c − g) (Algorithm 2 line 16) [N]; +∞ disables these rows.
+  double task_force_max_N = std::numeric_limits<double>::infinity();
   double stale_input_s = 0.0;              // unused here; semantic staleness lives in the scene layer
 };
 

@@ -38,7 +38,7 @@ struct ArmWork {
   bool posture_set = false;
 };
 
-enum class RowKind : std::uint8_t { kJointPosMin, kJointPosMax, kJointVelMin, kJointVelMax, kPair, kTable, kWorkspace, kObstacle, kMoving };
+enum class RowKind : std::uint8_t { kJointPosMin, kJointPosMax, kJointVelMin, kJointVelMax, kTaskForce, kPair, kTable, kWorkspace, kObstacle, kMoving };
 
 // One row generator, fixed at set-up.
 struct RowSpec {
@@ -181,6 +181,10 @@ struct CellFilter::Impl {
           specs.push_back({RowKind::kJointVelMax, BarrierCategory::kLimit, int(ai), j, -1, -1, name("C_lim " + robot + "/" + l.joint_name + " +qd_max")});
         }
       }
+      if (level == FilterLevel::kTorque && std::isfinite(s.task_force_max_N))
+        for (int k = 0; k < 6; ++k)  // joint = 2·axis + side
+          specs.push_back({RowKind::kTaskForce, BarrierCategory::kLimit, int(ai), k, -1, -1,
+                           name("C_lim " + robot + " task force " + std::string("xyz").substr(static_cast<std::size_t>(k / 2), 1) + (k % 2 ? " max" : " min"))});
     }
     for (const auto& [i, j] : self_pairs)
       specs.push_back({RowKind::kPair, BarrierCategory::kSelf, -1, -1, i, j, name("C_self " + bodies[static_cast<std::size_t>(i)].name + " ~ " + bodies[static_cast<std::size_t>(j)].name)});
@@ -325,6 +329,18 @@ struct CellFilter::Impl {
             continue;
           }
           break;
+        }
+        case RowKind::kTaskForce: {
+          // F = J̄ᵀ(Γ − nle): ±F_axis ≤ F_max as rows ±J̄ᵀ_axis Γ ≥ −F_max ± J̄ᵀ_axis nle
+          const ArmWork& a = arms[static_cast<std::size_t>(sp.arm)];
+          const int axis = sp.joint / 2;
+          const double sign = sp.joint % 2 ? -1.0 : 1.0;
+          const auto jb = a.data->Jbar.col(axis);  // n×1: column of J̄ = row of J̄ᵀ
+          const double f_now = jb.dot(last_safe.segment(a.offset, a.dof) - a.data->nle);
+          const int r = rows.push(sp.category, sp.name, s.task_force_max_N + sign * f_now);
+          for (int c = 0; c < a.dof; ++c) rows.A(r, a.offset + c) = sign * jb[c];
+          rows.b[r] = -s.task_force_max_N + sign * jb.dot(a.data->nle);
+          continue;
         }
         case RowKind::kPair: {
           const CollisionBody &A = bodies[static_cast<std::size_t>(sp.body_a)], &B = bodies[static_cast<std::size_t>(sp.body_b)];

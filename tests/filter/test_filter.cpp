@@ -399,3 +399,53 @@ TEST(Filter, NoChatterWhileWitnessFeaturesSwitch) {
 }
 
 }  // namespace
+
+namespace {
+
+// Algorithm 2 line 16: with a task-force bound, the TCP force the filtered torque produces,
+// F = J̄ᵀ(Γ − c − g), stays within ±F_max per axis even when the nominal asks for much more.
+TEST(Filter, TaskForceBoundHolds) {
+  using namespace semsafe;
+  FilterSettings s;
+  s.task_force_max_N = 20.0;
+  CellFilter f(cell(), FilterLevel::kTorque, s, semsafe::testing::cell_environment());
+  semsafe::testing::Plant plant(cell(), FilterLevel::kTorque, s.period_s);
+  plant.q = home(f);
+  plant.qd = Eigen::VectorXd::Zero(f.dof());
+  Nominal nom;
+  nom.targets.resize(2);
+  // a target 30 cm away: the OSC nominal asks for a large task force
+  for (int a = 0; a < 2; ++a) {
+    const Model& m = cell().robots[static_cast<std::size_t>(a)].model;
+    Data d(m);
+    forward_kinematics(m, d, plant.q.segment(6 * a, 6));
+    const Iso3 T = d.frame[static_cast<std::size_t>(m.require_frame("tcp"))];
+    nom.targets[static_cast<std::size_t>(a)] = {true, T.translation() + Vec3(0.0, 0.0, 0.3), T.linear(), Vec3::Zero(), Vec3::Zero()};
+  }
+  Eigen::VectorXd cmd(f.dof());
+  double max_force = 0.0, max_nominal_force = 0.0;
+  for (int k = 0; k < 200; ++k) {
+    ASSERT_EQ(f.step(plant.q, plant.qd, nom, cmd), StepStatus::kOk);
+    for (int a = 0; a < 2; ++a) {
+      const Model& m = cell().robots[static_cast<std::size_t>(a)].model;
+      Data d(m);
+      const auto qa = plant.q.segment(6 * a, 6), qda = plant.qd.segment(6 * a, 6);
+      nonlinear_effects(m, d, qa, qda);
+      crba(m, d, qa);
+      ASSERT_TRUE(cholesky(d));
+      forward_kinematics(m, d, qa);
+      const Matrix6Xd J = frame_jacobian(m, d, m.require_frame("tcp"));
+      osc_terms(d, J);
+      const Eigen::VectorXd F = d.Jbar.transpose() * (cmd.segment(6 * a, 6) - d.nle);
+      const Eigen::VectorXd Fn = d.Jbar.transpose() * (f.nominal_command().segment(6 * a, 6) - d.nle);
+      max_force = std::max(max_force, F.head<3>().cwiseAbs().maxCoeff());
+      max_nominal_force = std::max(max_nominal_force, Fn.head<3>().cwiseAbs().maxCoeff());
+    }
+    plant.step(cmd);
+  }
+  std::printf("[task force] max |F| %.3f N (bound 20 N), nominal asked up to %.1f N\n", max_force, max_nominal_force);
+  EXPECT_GT(max_nominal_force, 40.0);
+  EXPECT_LE(max_force, 20.0 + 1e-6);
+}
+
+}  // namespace
