@@ -102,6 +102,11 @@ inline json parse_text(std::string_view text, const std::string& origin) {
     return json::parse(text.begin(), text.end());
   } catch (const json::parse_error& e) {
     throw Error(ErrorCode::kParse, origin + ": $: not valid JSON (" + std::string(e.what()) + ")");
+  } catch (const json::out_of_range& e) {
+    // nlohmann reports a literal that overflows a double (1e999) here, before any path exists.
+    throw Error(ErrorCode::kNotFinite, origin + ": $: a number is not finite (" + std::string(e.what()) + ")");
+  } catch (const json::exception& e) {
+    throw Error(ErrorCode::kParse, origin + ": $: not valid JSON (" + std::string(e.what()) + ")");
   }
 }
 
