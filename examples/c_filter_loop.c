@@ -40,7 +40,7 @@ int main(int argc, char** argv) {
   double q[MAX_DOF], qd[MAX_DOF], command[MAX_DOF];
   double p0[3], p1[3], R0[9], R1[9];
   double min_h[SEMSAFE_CATEGORY_COUNT] = {INFINITY, INFINITY, INFINITY, INFINITY};
-  double closest = INFINITY, worst_time = 0.0;
+  double closest = INFINITY, printed = INFINITY, worst_time = 0.0;
   size_t n = 0, arms = 0, i;
   int k, c, modified = 0, rc = 0;
   semsafe_status_t st;
@@ -110,7 +110,7 @@ int main(int argc, char** argv) {
     if (diag.compute_time_s > worst_time) worst_time = diag.compute_time_s;
     if (diag.h_min[SEMSAFE_CATEGORY_SELF] < closest) {
       closest = diag.h_min[SEMSAFE_CATEGORY_SELF];
-      if (diag.active_rows > 0) printf("t = %.3f s, self distance %.4f m, active: %s%s\n", 0.002 * k, closest,
+      if (diag.active_rows > 0 && closest < printed - 0.01) printed = closest, printf("t = %.3f s, min h C_self %.4f m, active: %s%s\n", 0.002 * k, closest,
                                        semsafe_filter_active_row_name(filter, 0), diag.active_rows > 1 ? " ..." : "");
     }
     semsafe_sim_set_command(sim, command, n);

@@ -76,3 +76,10 @@ target_compile_options(c_filter_loop PRIVATE ${SEMSAFE_WARNING_FLAGS})
 target_link_libraries(c_filter_loop PRIVATE semsafe m)
 add_test(NAME example_c_filter_loop COMMAND c_filter_loop ${_models}/cells/dual_ur.json 500)
 set_tests_properties(example_c_filter_loop PROPERTIES LABELS "capi;examples" TIMEOUT 600)
+
+if(EXISTS ${SEMSAFE_PYTHON})
+  add_test(NAME python_pip_install COMMAND ${CMAKE_COMMAND} -DPYTHON=${SEMSAFE_PYTHON}
+    -DSRC=${PROJECT_SOURCE_DIR}/bindings/python -DWORK=${CMAKE_CURRENT_BINARY_DIR}/pip-install
+    -DLIB=$<TARGET_FILE:semsafe> -P ${PROJECT_SOURCE_DIR}/bindings/python/tests/pip_install_test.cmake)
+  set_tests_properties(python_pip_install PROPERTIES LABELS "capi;python" TIMEOUT 300 SKIP_REGULAR_EXPRESSION "SEMSAFE_SKIP")
+endif()

@@ -1,0 +1,535 @@
+"""semsafe — Python binding of the semsafe C ABI (capi/semsafe.h) through ctypes.
+
+    import numpy as np, semsafe
+    with semsafe.Cell.load(semsafe.models_dir() + "/cells/dual_ur.json") as cell, \\
+         semsafe.Filter(cell, "torque", obstacles=[box_vertices]) as f:
+        u = f.step(q, qd, targets=[(p0, R0), (p1, R1)])      # numpy in, numpy out
+        d = f.diagnostics()                                  # dict: h_min, outcome, active rows, ...
+
+Errors raise semsafe.Error (status code, status name, message). Handles close on `with` exit, on
+close(), or when garbage-collected. The library is found through $SEMSAFE_LIBRARY, next to this
+package, or the system loader; its version is checked against the header version this binding was
+written for at import (same major version and ABI generation, library minor ≥ binding minor).
+
+Threading: like the C handles, a Filter or Simulator must be used by one thread at a time; ctypes
+releases the GIL during each C call. Real-time note: Filter.step allocates Python objects (numpy
+arrays); for a hard real-time loop use the C ABI directly.
+"""
+import ctypes
+import os
+import pathlib
+import weakref
+
+import numpy as np
+
+from . import _capi
+from ._capi import CATEGORY_COUNT
+
+_lib, library_path = _capi.load_library()
+try:
+    _capi.bind(_lib)
+except AttributeError as e:  # a symbol missing: library older than the binding
+    raise ImportError(f"semsafe: {library_path} lacks {e}; the library is older than this binding") from None
+
+
+def _check_version():
+    lib = _lib.semsafe_version()
+    major, minor = lib // 10000, (lib // 100) % 100
+    if major != _capi.HEADER_VERSION_MAJOR or minor < _capi.HEADER_VERSION_MINOR or \
+            _lib.semsafe_abi_version() != _capi.HEADER_ABI_VERSION:
+        raise ImportError(
+            f"semsafe: library {library_path} is version {_lib.semsafe_version_string().decode()} "
+            f"(ABI {_lib.semsafe_abi_version()}), this binding needs "
+            f"{_capi.HEADER_VERSION_MAJOR}.{_capi.HEADER_VERSION_MINOR}.x (ABI {_capi.HEADER_ABI_VERSION})")
+
+
+_check_version()
+
+__version__ = _lib.semsafe_version_string().decode()
+VERSION_NUMBER = _capi.HEADER_VERSION_NUMBER
+
+CATEGORIES = ("C_lim", "C_self", "C_env", "C_sem")
+OUTCOMES = ("nominal", "modified", "slack", "fallback")
+_STATUS_NAMES = {v: k for k, v in vars(_capi).items() if k == "OK" or k.startswith("ERR_")}
+
+
+def version():
+    """Library version as MAJOR*10000 + MINOR*100 + PATCH."""
+    return _lib.semsafe_version()
+
+
+def abi_version():
+    return _lib.semsafe_abi_version()
+
+
+def status_string(status):
+    return _lib.semsafe_status_string(int(status)).decode()
+
+
+def models_dir():
+    """The shipped models: $SEMSAFE_MODELS_DIR, or <prefix>/share/semsafe/models next to the library."""
+    env = os.environ.get("SEMSAFE_MODELS_DIR")
+    if env:
+        return env
+    lib = pathlib.Path(library_path).resolve()
+    for base in (lib.parent.parent, lib.parent.parent.parent):
+        cand = base / "share" / "semsafe" / "models"
+        if cand.is_dir():
+            return str(cand)
+    raise Error(_capi.ERR_IO, "cannot find the shipped models; set SEMSAFE_MODELS_DIR")
+
+
+class Error(Exception):
+    """A failed semsafe call: .status (int), .status_name ("ERR_PARSE"), .message."""
+
+    def __init__(self, status, message):
+        self.status = int(status)
+        self.status_name = _STATUS_NAMES.get(self.status, "ERR_UNKNOWN")
+        self.message = message
+        super().__init__(f"{self.status_name}: {message}" if message else status_string(status))
+
+
+def _raise(status, message=""):
+    if status != _capi.OK:
+        raise Error(status, message)
+
+
+_ERR_LEN = 1024
+
+
+def _errbuf():
+    return ctypes.create_string_buffer(_ERR_LEN)
+
+
+def _vec(x, n, name):
+    a = np.ascontiguousarray(x, dtype=np.float64).reshape(-1)
+    if a.size != n:
+        raise Error(_capi.ERR_SIZE_MISMATCH, f"{name} has {a.size} elements, expected {n}")
+    return a
+
+
+def _dp(a):
+    return a.ctypes.data_as(_capi.DP)
+
+
+class _Handle:
+    _destroy = None
+
+    def __init__(self, handle):
+        self._h = ctypes.c_void_p(handle)
+        self._finalizer = weakref.finalize(self, type(self)._destroy, handle)
+
+    @property
+    def handle(self):
+        if not self._h:
+            raise Error(_capi.ERR_WRONG_STATE, f"{type(self).__name__} is closed")
+        return self._h
+
+    def close(self):
+        self._finalizer()
+        self._h = ctypes.c_void_p()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+
+def _urdf_options(acceleration_limit, armature, base_link):
+    o = _capi.UrdfOptions()
+    _lib.semsafe_urdf_options_default(ctypes.byref(o))
+    if acceleration_limit is not None:
+        o.acceleration_limit = acceleration_limit
+    if armature is not None:
+        o.armature = armature
+    keep = base_link.encode() if base_link else None
+    o.base_link = keep
+    return o, keep
+
+
+class Model(_Handle):
+    """One robot (immutable)."""
+    _destroy = _lib.semsafe_model_destroy
+
+    @classmethod
+    def _load(cls, fn, *args):
+        out, err = ctypes.c_void_p(), _errbuf()
+        _raise(fn(*args, ctypes.byref(out), err, _ERR_LEN), err.value.decode(errors="replace"))
+        return cls(out.value)
+
+    @classmethod
+    def load_json(cls, path):
+        """A semsafe robot JSON file (DH or tree)."""
+        return cls._load(_lib.semsafe_model_load_json_file, os.fsencode(path))
+
+    @classmethod
+    def load_urdf(cls, path, acceleration_limit=None, armature=None, base_link=None):
+        o, _keep = _urdf_options(acceleration_limit, armature, base_link)
+        return cls._load(_lib.semsafe_model_load_urdf_file, os.fsencode(path), ctypes.byref(o))
+
+    @classmethod
+    def from_urdf_string(cls, xml, acceleration_limit=None, armature=None, base_link=None):
+        o, _keep = _urdf_options(acceleration_limit, armature, base_link)
+        return cls._load(_lib.semsafe_model_load_urdf_string, xml.encode(), ctypes.byref(o))
+
+    @property
+    def dof(self):
+        n = ctypes.c_size_t()
+        _raise(_lib.semsafe_model_dof(self.handle, ctypes.byref(n)))
+        return n.value
+
+    @property
+    def name(self):
+        return _lib.semsafe_model_name(self.handle).decode()
+
+
+class Cell(_Handle):
+    """Robots placed in a work cell (immutable)."""
+    _destroy = _lib.semsafe_cell_destroy
+
+    @classmethod
+    def load(cls, path):
+        out, err = ctypes.c_void_p(), _errbuf()
+        _raise(_lib.semsafe_cell_load_file(os.fsencode(path), ctypes.byref(out), err, _ERR_LEN),
+               err.value.decode(errors="replace"))
+        return cls(out.value)
+
+    @classmethod
+    def from_model(cls, model, table_height=0.0):
+        out, err = ctypes.c_void_p(), _errbuf()
+        _raise(_lib.semsafe_cell_from_model(model.handle, float(table_height), ctypes.byref(out), err, _ERR_LEN),
+               err.value.decode(errors="replace"))
+        return cls(out.value)
+
+    @property
+    def dof(self):
+        n = ctypes.c_size_t()
+        _raise(_lib.semsafe_cell_dof(self.handle, ctypes.byref(n)))
+        return n.value
+
+    @property
+    def arm_count(self):
+        n = ctypes.c_size_t()
+        _raise(_lib.semsafe_cell_arm_count(self.handle, ctypes.byref(n)))
+        return n.value
+
+    def arm(self, i):
+        """(name, dof, offset) of arm i."""
+        d, o = ctypes.c_size_t(), ctypes.c_size_t()
+        _raise(_lib.semsafe_cell_arm_info(self.handle, i, ctypes.byref(d), ctypes.byref(o)), f"arm {i} out of range")
+        return _lib.semsafe_cell_arm_name(self.handle, i).decode(), d.value, o.value
+
+    def joint_limits(self):
+        """dict of stacked arrays: position_min, position_max, velocity_max, torque_max."""
+        n = self.dof
+        out = {k: np.empty(n) for k in ("position_min", "position_max", "velocity_max", "torque_max")}
+        _raise(_lib.semsafe_cell_joint_limits(self.handle, *(_dp(v) for v in out.values()), n))
+        return out
+
+
+def filter_settings(**overrides):
+    """A semsafe_filter_settings_t with the defaults, overridden by keyword (e.g. margin_self_m=0.05);
+    class_k may be a list of CATEGORY_COUNT (gamma, gamma1, gamma2) triples."""
+    s = _capi.FilterSettings()
+    _lib.semsafe_filter_settings_default(ctypes.byref(s))
+    for k, v in overrides.items():
+        if k == "class_k":
+            for i, (g, g1, g2) in enumerate(v):
+                s.class_k[i] = _capi.ClassK(g, g1, g2)
+        elif k in dict(_capi.FilterSettings._fields_) and k != "struct_size":
+            setattr(s, k, v)
+        else:
+            raise Error(_capi.ERR_INVALID_ARGUMENT, f"unknown filter setting '{k}'")
+    return s
+
+
+class _EnvStorage:
+    """Keeps the arrays an Environment points to alive during the C call."""
+
+    def __init__(self, table=True, workspace=None, obstacles=(), moving=()):
+        self.env = _capi.Environment()
+        _lib.semsafe_environment_default(ctypes.byref(self.env))
+        self.env.table = 1 if table else 0
+        if workspace is not None:
+            lo, hi = workspace
+            self.env.workspace_enabled = 1
+            self.env.workspace_min[:] = [float(x) for x in lo]
+            self.env.workspace_max[:] = [float(x) for x in hi]
+        self.arrays, self.names = [], []
+        obs = list(obstacles.items()) if isinstance(obstacles, dict) else [(None, o) for o in obstacles]
+        self.obs = (_capi.Obstacle * max(1, len(obs)))()
+        for i, (name, verts) in enumerate(obs):
+            v = np.ascontiguousarray(verts, dtype=np.float64)
+            if v.ndim != 2 or v.shape[1] != 3:
+                raise Error(_capi.ERR_SIZE_MISMATCH, f"obstacle {i}: vertices must be an (N, 3) array, got {v.shape}")
+            self.arrays.append(v)
+            nm = name.encode() if name else None
+            self.names.append(nm)
+            self.obs[i] = _capi.Obstacle(_dp(v), v.shape[0], nm)
+        self.env.obstacles = self.obs
+        self.env.obstacle_count = len(obs)
+        mov = list(moving)
+        self.mov = (_capi.MovingSphere * max(1, len(mov)))()
+        for i, m in enumerate(mov):
+            if isinstance(m, dict):
+                c, r, vel, name = m["center"], m["radius"], m.get("velocity", (0, 0, 0)), m.get("name")
+            else:
+                c, r, vel = m[:3]
+                name = m[3] if len(m) > 3 else None
+            nm = name.encode() if name else None
+            self.names.append(nm)
+            self.mov[i] = _capi.MovingSphere((ctypes.c_double * 3)(*map(float, c)), float(r),
+                                              (ctypes.c_double * 3)(*map(float, vel)), nm)
+        self.env.moving = self.mov
+        self.env.moving_count = len(mov)
+
+
+def _level(level):
+    if level in ("velocity", 0):
+        return 0
+    if level in ("torque", 1):
+        return 1
+    raise Error(_capi.ERR_INVALID_ARGUMENT, f"level must be 'velocity' or 'torque', not {level!r}")
+
+
+class Filter(_Handle):
+    """The OSCBF safety filter of a cell at velocity or torque level.
+
+    Filter(cell, level="torque", settings=None, table=True, workspace=None, obstacles=(), moving=())
+      settings:  a filter_settings(...) struct or a dict of overrides;
+      workspace: (min_xyz, max_xyz) keeps every TCP in the box;
+      obstacles: list of (N, 3) vertex arrays, or {name: vertices}; convex hulls;
+      moving:    list of (center, radius, velocity[, name]) spheres.
+    """
+    _destroy = _lib.semsafe_filter_destroy
+
+    def __init__(self, cell, level="torque", settings=None, table=True, workspace=None, obstacles=(), moving=()):
+        if settings is None:
+            settings = filter_settings()
+        elif isinstance(settings, dict):
+            settings = filter_settings(**settings)
+        env = _EnvStorage(table, workspace, obstacles, moving)
+        out, err = ctypes.c_void_p(), _errbuf()
+        _raise(_lib.semsafe_filter_create(cell.handle, _level(level), ctypes.byref(settings), ctypes.byref(env.env),
+                                          ctypes.byref(out), err, _ERR_LEN), err.value.decode(errors="replace"))
+        super().__init__(out.value)
+        n = ctypes.c_size_t()
+        _lib.semsafe_filter_dof(self._h, ctypes.byref(n))
+        self.dof = n.value
+        self.arm_count = cell.arm_count
+        self.level = "torque" if _level(level) else "velocity"
+        self._targets = (_capi.TaskTarget * self.arm_count)()
+        self._nominal = _capi.Nominal()
+        self._diag = _capi.Diagnostics()
+        self._diag.struct_size = ctypes.sizeof(_capi.Diagnostics)
+
+    def _error(self, status):
+        raise Error(status, _lib.semsafe_filter_last_error(self._h).decode(errors="replace"))
+
+    def set_environment(self, table=True, workspace=None, obstacles=(), moving=()):
+        env = _EnvStorage(table, workspace, obstacles, moving)
+        st = _lib.semsafe_filter_set_environment(self.handle, ctypes.byref(env.env))
+        if st != _capi.OK:
+            self._error(st)
+
+    def step(self, q, qd, targets=None, joint_command=None, posture=None, out=None):
+        """One control step; returns the filtered command (q̇ [rad/s] or Γ [N·m], length dof).
+
+        targets: one entry per arm, each None (hold posture), (position, rotation) with rotation a
+                 3×3 matrix or a quaternion (w, x, y, z), or a dict with position, rotation,
+                 linear_velocity, angular_velocity;
+        joint_command: the caller's nominal q̇ or Γ (instead of targets);
+        posture: null-space posture (length dof); default the first q seen;
+        out: optional float64 array of length dof to write into (returned).
+        On a rejected input Error is raised; `out` (when given) then holds the previous safe command.
+        """
+        n = self.dof
+        qa, qda = _vec(q, n, "q"), _vec(qd, n, "qd")
+        nom = self._nominal
+        _lib.semsafe_nominal_default(ctypes.byref(nom))
+        keep = []
+        if joint_command is not None:
+            if targets is not None:
+                raise Error(_capi.ERR_INVALID_ARGUMENT, "give targets or joint_command, not both")
+            jc = _vec(joint_command, n, "joint_command")
+            keep.append(jc)
+            nom.source = 1
+            nom.joint_command = _dp(jc)
+            nom.joint_command_size = n
+        elif targets is not None:
+            targets = list(targets)
+            if len(targets) != self.arm_count:
+                raise Error(_capi.ERR_SIZE_MISMATCH, f"{len(targets)} targets for {self.arm_count} arms")
+            for i, t in enumerate(targets):
+                self._fill_target(self._targets[i], t)
+            nom.targets = self._targets
+            nom.target_count = self.arm_count
+        if posture is not None:
+            pa = _vec(posture, n, "posture")
+            keep.append(pa)
+            nom.posture = _dp(pa)
+            nom.posture_size = n
+        if out is None:
+            out = np.empty(n)
+        elif not (isinstance(out, np.ndarray) and out.dtype == np.float64 and out.flags.c_contiguous and out.size == n):
+            raise Error(_capi.ERR_SIZE_MISMATCH, f"out must be a contiguous float64 array of length {n}")
+        st = _lib.semsafe_filter_step(self._h if self._h else self.handle, _dp(qa), _dp(qda), n, ctypes.byref(nom),
+                                      _dp(out), n)
+        if st != _capi.OK:
+            self._error(st)
+        return out
+
+    @staticmethod
+    def _fill_target(dst, t):
+        ctypes.memset(ctypes.byref(dst), 0, ctypes.sizeof(dst))
+        if t is None:
+            return
+        if isinstance(t, dict):
+            pos, rot = t["position"], t.get("rotation", np.eye(3))
+            lin, ang = t.get("linear_velocity", (0, 0, 0)), t.get("angular_velocity", (0, 0, 0))
+        else:
+            pos, rot = t
+            lin = ang = (0, 0, 0)
+        dst.active = 1
+        dst.position[:] = [float(x) for x in np.asarray(pos, dtype=np.float64).reshape(3)]
+        r = np.asarray(rot, dtype=np.float64)
+        if r.size == 9:
+            dst.rotation_kind = 0
+            dst.rotation[:] = [float(x) for x in r.reshape(3, 3).reshape(-1)]  # row-major
+        elif r.size == 4:
+            dst.rotation_kind = 1
+            dst.quaternion[:] = [float(x) for x in r.reshape(4)]
+        else:
+            raise Error(_capi.ERR_SIZE_MISMATCH, f"rotation must be 3×3 or a quaternion (w, x, y, z), got {r.shape}")
+        dst.linear_velocity[:] = [float(x) for x in np.asarray(lin, dtype=np.float64).reshape(3)]
+        dst.angular_velocity[:] = [float(x) for x in np.asarray(ang, dtype=np.float64).reshape(3)]
+
+    def diagnostics(self):
+        """Diagnostics of the last step as a dict (h_min keyed by category name)."""
+        d = self._diag
+        _raise(_lib.semsafe_filter_get_diagnostics(self.handle, ctypes.byref(d)))
+        return {
+            "step_status": d.step_status,
+            "outcome": OUTCOMES[d.outcome] if 0 <= d.outcome < len(OUTCOMES) else d.outcome,
+            "h_min": {CATEGORIES[c]: d.h_min[c] for c in range(CATEGORY_COUNT)},
+            "rows": d.rows,
+            "active_rows": d.active_rows,
+            "active_row_names": self.active_row_names(d.active_rows),
+            "slack_max": d.slack_max,
+            "slack_sum": d.slack_sum,
+            "qp_status": d.qp_status,
+            "qp_iterations": d.qp_iterations,
+            "compute_time_s": d.compute_time_s,
+            "correction_norm": d.correction_norm,
+            "steps": d.steps,
+            "rejected_steps": d.rejected_steps,
+        }
+
+    def active_row_names(self, count=None):
+        if count is None:
+            _raise(_lib.semsafe_filter_get_diagnostics(self.handle, ctypes.byref(self._diag)))
+            count = self._diag.active_rows
+        names = []
+        for k in range(count):
+            s = _lib.semsafe_filter_active_row_name(self._h, k)
+            if s is not None:
+                names.append(s.decode())
+        return names
+
+    def rows(self):
+        """List of (name, category, h) for every row of the last step."""
+        d = self.diagnostics()
+        out = []
+        cat, h = ctypes.c_int(), ctypes.c_double()
+        for r in range(d["rows"]):
+            _raise(_lib.semsafe_filter_row_info(self._h, r, ctypes.byref(cat), ctypes.byref(h)))
+            out.append((_lib.semsafe_filter_row_name(self._h, r).decode(), CATEGORIES[cat.value], h.value))
+        return out
+
+    def nominal_command(self):
+        u = np.empty(self.dof)
+        st = _lib.semsafe_filter_nominal_command(self.handle, _dp(u), self.dof)
+        if st != _capi.OK:
+            raise Error(st, "no accepted step yet" if st == _capi.ERR_WRONG_STATE else "")
+        return u
+
+
+_ACTUATION = {"torque": 0, "velocity": 1, "position": 2}
+
+
+class Simulator(_Handle):
+    """The semsafe simulator of a cell (the plant for examples and tests).
+
+    Simulator(cell, actuation="torque", control_period_s=0.002, hard_stops=True, **settings)
+    """
+    _destroy = _lib.semsafe_sim_destroy
+
+    def __init__(self, cell, actuation="torque", **settings):
+        s = _capi.SimSettings()
+        _lib.semsafe_sim_settings_default(ctypes.byref(s))
+        if actuation not in _ACTUATION:
+            raise Error(_capi.ERR_INVALID_ARGUMENT, f"actuation must be one of {list(_ACTUATION)}")
+        s.actuation = _ACTUATION[actuation]
+        for k, v in settings.items():
+            if k in ("integrator",):
+                v = {"semi_implicit_euler": 0, "rk4": 1}.get(v, v)
+            if k == "hard_stops":
+                v = 1 if v else 0
+            if k not in dict(_capi.SimSettings._fields_) or k == "struct_size":
+                raise Error(_capi.ERR_INVALID_ARGUMENT, f"unknown simulator setting '{k}'")
+            setattr(s, k, v)
+        out, err = ctypes.c_void_p(), _errbuf()
+        _raise(_lib.semsafe_sim_create(cell.handle, ctypes.byref(s), ctypes.byref(out), err, _ERR_LEN),
+               err.value.decode(errors="replace"))
+        super().__init__(out.value)
+        self.dof = cell.dof
+        self.arm_count = cell.arm_count
+
+    def _check(self, st):
+        if st != _capi.OK:
+            raise Error(st, _lib.semsafe_sim_last_error(self._h).decode(errors="replace"))
+
+    def set_state(self, q, qd=None):
+        qa = _vec(q, self.dof, "q")
+        qda = _vec(np.zeros(self.dof) if qd is None else qd, self.dof, "qd")
+        self._check(_lib.semsafe_sim_set_state(self.handle, _dp(qa), _dp(qda), self.dof))
+
+    def state(self):
+        """(q, qd) as new arrays."""
+        q, qd = np.empty(self.dof), np.empty(self.dof)
+        self._check(_lib.semsafe_sim_get_state(self.handle, _dp(q), _dp(qd), self.dof))
+        return q, qd
+
+    def set_command(self, u):
+        ua = _vec(u, self.dof, "command")
+        self._check(_lib.semsafe_sim_set_command(self.handle, _dp(ua), self.dof))
+
+    def step(self, period_s=0.0):
+        self._check(_lib.semsafe_sim_step(self.handle, float(period_s)))
+
+    @property
+    def time(self):
+        t = ctypes.c_double()
+        self._check(_lib.semsafe_sim_time(self.handle, ctypes.byref(t)))
+        return t.value
+
+    def tcp_pose(self, arm):
+        """(position (3,), rotation (3, 3)) of arm's TCP in the world frame."""
+        p, r = np.empty(3), np.empty(9)
+        st = _lib.semsafe_sim_tcp_pose(self.handle, arm, _dp(p), _dp(r))
+        if st != _capi.OK:
+            raise Error(st, f"arm {arm} out of range")
+        return p, r.reshape(3, 3)
+
+    def events(self, arm):
+        ev = ctypes.c_uint32()
+        st = _lib.semsafe_sim_events(self.handle, arm, ctypes.byref(ev))
+        if st != _capi.OK:
+            raise Error(st, f"arm {arm} out of range")
+        return ev.value
+
+
+__all__ = ["Cell", "Model", "Filter", "Simulator", "Error", "filter_settings", "version", "abi_version",
+           "status_string", "models_dir", "CATEGORIES", "OUTCOMES", "library_path", "__version__"]
