@@ -83,3 +83,34 @@ if(EXISTS ${SEMSAFE_PYTHON})
     -DLIB=$<TARGET_FILE:semsafe> -P ${PROJECT_SOURCE_DIR}/bindings/python/tests/pip_install_test.cmake)
   set_tests_properties(python_pip_install PROPERTIES LABELS "capi;python" TIMEOUT 300 SKIP_REGULAR_EXPRESSION "SEMSAFE_SKIP")
 endif()
+
+# libFuzzer targets over the C ABI (clang only). They compile capi/*.cpp into the fuzzer with the
+# static core instead of linking libsemsafe.so, so that a sanitizer build needs no sanitizer runtime
+# in a shared library. Configure a separate build (see capi/README.md "Fuzzing"):
+#   CC=clang-14 CXX=clang++-14 cmake -B build-fuzz -DSEMSAFE_FUZZ=ON "-DSEMSAFE_TEST_ONLY=capi" \
+#     -DCMAKE_CXX_FLAGS="-fsanitize=address,undefined,fuzzer-no-link -fno-omit-frame-pointer"
+#   cmake --build build-fuzz --target semsafe_fuzzers && ctest --test-dir build-fuzz -L fuzz
+# Each ctest runs one target for SEMSAFE_FUZZ_SECONDS on the committed seed corpus (fuzz/corpus/);
+# new inputs go to the build tree. A crash becomes a regression test by adding its input to
+# fuzz/corpus/<target>/ (every seed is replayed on each run).
+option(SEMSAFE_FUZZ "Build the libFuzzer targets of the C ABI (clang)" OFF)
+set(SEMSAFE_FUZZ_SECONDS 30 CACHE STRING "Seconds per fuzz target in ctest")
+if(SEMSAFE_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "SEMSAFE_FUZZ needs clang (libFuzzer), e.g. CXX=clang++-14")
+  endif()
+  add_custom_target(semsafe_fuzzers)
+  foreach(t urdf json settings step)
+    add_executable(fuzz_${t} fuzz/fuzz_${t}.cpp ${SEMSAFE_CAPI_SOURCES})
+    target_include_directories(fuzz_${t} PRIVATE ${PROJECT_SOURCE_DIR}/capi)
+    target_link_libraries(fuzz_${t} PRIVATE semsafe_core)
+    target_compile_definitions(fuzz_${t} PRIVATE SEMSAFE_TEST_MODELS_DIR="${_models}")
+    target_compile_options(fuzz_${t} PRIVATE -g -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=undefined)
+    target_link_options(fuzz_${t} PRIVATE -fsanitize=fuzzer,address,undefined)
+    add_dependencies(semsafe_fuzzers fuzz_${t})
+    file(MAKE_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/fuzz_corpus/${t})
+    add_test(NAME fuzz_${t} COMMAND fuzz_${t} -max_total_time=${SEMSAFE_FUZZ_SECONDS} -timeout=20 -rss_limit_mb=4096
+      -print_final_stats=1 ${CMAKE_CURRENT_BINARY_DIR}/fuzz_corpus/${t} ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus/${t})
+    set_tests_properties(fuzz_${t} PROPERTIES LABELS "fuzz" TIMEOUT 900)
+  endforeach()
+endif()
