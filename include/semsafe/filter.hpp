@@ -28,6 +28,7 @@
 #include "semsafe/barrier.hpp"
 #include "semsafe/geometry.hpp"
 #include "semsafe/model.hpp"
+#include "semsafe/scene_buffer.hpp"
 
 namespace semsafe {
 
@@ -77,6 +78,11 @@ struct FilterSettings {
   // Torque level: bound on each component of the operational (TCP) force the command produces,
   // F = J̄ᵀ(Γ − c − g) (Algorithm 2 line 16) [N]; +∞ disables these rows.
   double task_force_max_N = std::numeric_limits<double>::infinity();
+  // C_sem: rows reserved for the semantic rules of an attached scene (fixed at set-up).
+  int max_semantic_rows = 256;
+  // speed_near: outside the rule's radius the allowed speed grows by this rate per metre of
+  // distance, so the bound fades in continuously instead of switching at the radius [1/s].
+  double speed_blend_per_m = 4.0;
   double stale_input_s = 0.0;              // unused here; semantic staleness lives in the scene layer
 };
 
@@ -117,6 +123,9 @@ struct Diagnostics {
   int qp_iterations = 0;
   double compute_time_s = 0.0;
   double correction_norm = 0.0;     // ‖u − u_nom‖
+  bool scene_stale = false;         // an attached scene is missing or older than its max age
+  std::uint64_t scene_sequence = 0; // sequence number of the scene used (0 = none)
+  int semantic_rows = 0;            // C_sem rows this step
 };
 
 // One collision body of the cell: a capsule (or sphere) fixed to an arm's link.
@@ -135,6 +144,15 @@ class CellFilter {
 
   // Replaces the environment (set-up time: allocates; pair lists rebuilt). Throws on bad input.
   void set_environment(Environment env);
+
+  // C_sem: reads the latest scene from `buffer` (wait-free) at every step and adds a barrier row
+  // set for its merged rules — keep_out (object vs subject), not_above (the vertical prism over
+  // the object's footprint inflated by the margin, bounded by an axis-aligned box that contains
+  // it), keep_upright (held object's up axis within max_tilt of world z) and speed_near (TCP
+  // speed per world axis ≤ v/√3, a conservative inner box of ‖v‖ ≤ v, faded in outside the
+  // radius). While the scene is stale, `policy` applies (extra margins, scaled speeds). The
+  // buffer must outlive the filter or be detached with nullptr. Set-up call (not real-time).
+  void attach_scene(semantics::SceneBuffer* buffer, semantics::StalePolicy policy = {});
 
   // One control step. q, qd: stacked joint positions [rad] and velocities [rad/s] (n each);
   // command: n, receives q̇* [rad/s] or Γ* [N·m]. On kInvalidInput (wrong sizes, NaN/Inf, joint

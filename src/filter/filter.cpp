@@ -8,6 +8,7 @@
 #include <Eigen/Cholesky>
 #include <algorithm>
 #include <chrono>
+#include <cstring>
 #include <cmath>
 #include <limits>
 
@@ -82,6 +83,12 @@ struct CellFilter::Impl {
   bool have_command = false;  // last_safe holds a command computed by a step
   Diagnostics diag;
   std::string empty_name;
+  // --- C_sem ---
+  semantics::SceneBuffer* scene_buffer = nullptr;
+  semantics::StalePolicy stale_policy;
+  int first_semantic_name = 0;           // names[first_semantic_name + k] are the C_sem row names
+  geometry::ConvexPolytope held_world;   // scratch: a held object in the world
+  std::array<Iso3, semantics::kMaxArms> tcp_pose{};
 
   Impl(const Cell& c, FilterLevel lv, FilterSettings st, Environment e)
       : cell(c), level(lv), s(st), hard(1, 0), soft(1, 0) {
@@ -219,7 +226,13 @@ struct CellFilter::Impl {
                            name("C_env workspace " + std::string("xyz").substr(static_cast<std::size_t>(f % 3), 1) + (f < 3 ? "_min ~ " : "_max ~ ") + cell.robots[ai].name + " tcp")});
     if (static_cast<int>(specs.size()) > s.max_rows)
       throw Error(ErrorCode::kCapacity, "filter: " + std::to_string(specs.size()) + " barrier rows exceed max_rows = " + std::to_string(s.max_rows));
-    const int m = static_cast<int>(specs.size());
+    if (s.max_semantic_rows < 0) throw Error(ErrorCode::kInvalidArgument, "filter: max_semantic_rows must be >= 0");
+    first_semantic_name = static_cast<int>(names.size());
+    for (int k = 0; k < s.max_semantic_rows; ++k) {
+      names.emplace_back();
+      names.back().reserve(96);  // filled per step by assign() within this capacity
+    }
+    const int m = static_cast<int>(specs.size()) + s.max_semantic_rows;
     rows = RowSet(m, n);
     l = Eigen::VectorXd::Zero(m);
     u = Eigen::VectorXd::Constant(m, kInf);
@@ -450,7 +463,210 @@ struct CellFilter::Impl {
       const int r = rows.push(sp.category, sp.name, h);
       emit(r, sp.category, h, extra, bias, qd);
     }
+    build_semantic_rows(qd);
     return true;
+  }
+
+  // --- C_sem rows ------------------------------------------------------------------------------
+
+  int push_semantic(double h, const char* rule_name, const char* detail) noexcept {
+    const int k = diag.semantic_rows;
+    if (k >= s.max_semantic_rows) return -1;
+    const int r = rows.push(BarrierCategory::kSemantic, static_cast<std::uint32_t>(first_semantic_name + k), h);
+    if (r < 0) return -1;
+    ++diag.semantic_rows;
+    std::string& nm = names[static_cast<std::size_t>(first_semantic_name + k)];
+    nm.assign("C_sem ");
+    const std::size_t room = nm.capacity() > nm.size() ? nm.capacity() - nm.size() : 0;
+    const std::size_t len = std::min(std::strlen(rule_name), room);
+    nm.append(rule_name, len);
+    const std::size_t room2 = nm.capacity() > nm.size() ? nm.capacity() - nm.size() : 0;
+    nm.append(detail, std::min(std::strlen(detail), room2));
+    return r;
+  }
+
+  bool subject_has_body(const semantics::Subject& sub, const CollisionBody& b) const noexcept {
+    if (b.arm != sub.arm) return false;
+    if (sub.kind == semantics::SubjectKind::kTool) return b.link == arms[static_cast<std::size_t>(b.arm)].dof - 1;
+    if (sub.kind == semantics::SubjectKind::kLinks) return b.link < 64 && ((sub.links >> b.link) & 1u);
+    return false;
+  }
+
+  // A distance row between a static region (shape A, world) and a point-attached body of arm
+  // `arm_index`/`link` (the witness on B), with h = distance − margin. `radius_b` moves the
+  // witness from B's surface onto its core (capsule axis); 0 for polytopes.
+  void distance_row(const geometry::DistanceResult& r, int arm_index, int link, double radius_b, double margin,
+                    const Eigen::VectorXd& qd, const char* rule_name, const char* detail) noexcept {
+    if (!r.ok()) return;
+    const double h = r.distance - margin;
+    const int row = push_semantic(h, rule_name, detail);
+    if (row < 0) return;
+    grad.setZero();
+    const ArmWork& ab = arms[static_cast<std::size_t>(arm_index)];
+    const Vec3 pb = r.point_b + radius_b * r.normal;
+    add_point_gradient(ab, link, pb, r.normal, 1.0, grad);
+    const double bias = level == FilterLevel::kTorque ? point_bias(ab, link, pb, r.normal) : 0.0;
+    emit(row, BarrierCategory::kSemantic, h, 0.0, bias, qd);
+  }
+
+  // speed ≤ v_allow per world axis for a point on a link: rows ∓(J_i q̇) ≥ −v_allow (velocity) or
+  // the relative-degree-one barrier on h = v_allow ∓ v_i (torque).
+  void speed_rows(int arm_index, int link, const Vec3& p, double v_allow, const char* rule_name) noexcept {
+    const ArmWork& a = arms[static_cast<std::size_t>(arm_index)];
+    const Vector6d vel = point_velocity(*a.model, *a.data, link, p);
+    const Vector6d acc_bias = level == FilterLevel::kTorque ? point_bias_acceleration(*a.model, *a.data, link, p) : Vector6d::Zero();
+    static const char* detail[6] = {" (v_x+)", " (v_x-)", " (v_y+)", " (v_y-)", " (v_z+)", " (v_z-)"};
+    for (int k = 0; k < 6; ++k) {
+      const int axis = k / 2;
+      const double sign = k % 2 ? -1.0 : 1.0;  // constrain sign·v_axis ≤ v_allow
+      Vec3 e = Vec3::Zero();
+      e[axis] = sign;
+      const double h = v_allow - sign * vel[axis];
+      const int row = push_semantic(h, rule_name, detail[k]);
+      if (row < 0) return;
+      grad.setZero();
+      add_point_gradient(a, link, p, e, 1.0, grad);  // grad·q̇ = sign·v_axis
+      const ClassK& ck = s.class_k[static_cast<std::size_t>(BarrierCategory::kSemantic)];
+      if (level == FilterLevel::kVelocity) {
+        rows.A.row(row) = -grad.transpose();
+        rows.b[row] = -v_allow;
+      } else {
+        // ḣ = −sign·a_axis = −grad M⁻¹(Γ − nle) − sign·(J̇q̇)_axis ≥ −γ h
+        double rhs = -ck.gamma * h + sign * acc_bias[axis];
+        const double* g = grad.data() + a.offset;
+        for (int c = 0; c < a.dof; ++c) {
+          double acc = 0.0;
+          for (int kk = 0; kk < a.dof; ++kk) acc += g[kk] * a.Minv(kk, c);
+          rows.A(row, a.offset + c) = -acc;
+          rhs -= acc * a.data->nle[c];
+          rhs += g[c] * a.qdd_corr[c];
+        }
+        rows.b[row] = rhs;
+      }
+    }
+  }
+
+  void build_semantic_rows(const Eigen::VectorXd& qd) noexcept {
+    diag.semantic_rows = 0;
+    diag.scene_stale = false;
+    diag.scene_sequence = 0;
+    if (!scene_buffer) return;
+    const semantics::CompiledScene* scene = scene_buffer->acquire();
+    diag.scene_stale = scene_buffer->is_stale();
+    diag.scene_sequence = scene ? scene->sequence : 0;
+    if (!scene) return;
+    const double extra_margin = diag.scene_stale ? stale_policy.extra_margin_m : 0.0;
+    const double speed_scale = diag.scene_stale ? stale_policy.speed_scale : 1.0;
+    const int narms = static_cast<int>(std::min<std::size_t>(arms.size(), semantics::kMaxArms));
+    for (int a = 0; a < narms; ++a) tcp_pose[static_cast<std::size_t>(a)] = arms[static_cast<std::size_t>(a)].data->frame[static_cast<std::size_t>(arms[static_cast<std::size_t>(a)].tcp)];
+    const auto objects = scene->objects();
+    for (const semantics::CompiledRule& rule : scene->rules()) {
+      const int arm = rule.subject.arm;
+      if (arm < 0 || arm >= narms) continue;
+      const ArmWork& aw = arms[static_cast<std::size_t>(arm)];
+      const int tcp_link = aw.model->frames()[static_cast<std::size_t>(aw.tcp)].link;
+      const char* rname = rule.name.data();
+      const bool object_ok = rule.object >= 0 && rule.object < static_cast<int>(objects.size());
+      const semantics::CompiledObject* obj = object_ok ? &objects[static_cast<std::size_t>(rule.object)] : nullptr;
+      // the held object (subject of kHeldObject rules) in the world
+      const bool held_subject = rule.subject.kind == semantics::SubjectKind::kHeldObject && rule.subject_object >= 0 &&
+                                rule.subject_object < static_cast<int>(objects.size());
+      if (held_subject) {
+        const semantics::CompiledObject& ho = objects[static_cast<std::size_t>(rule.subject_object)];
+        const Iso3& T = tcp_pose[static_cast<std::size_t>(arm)];
+        held_world = ho.shape.transformed(T.linear(), T.translation());
+      }
+      switch (rule.type) {
+        case semantics::RuleType::kKeepOut:
+        case semantics::RuleType::kNotAbove: {
+          if (!obj || obj->held_by >= 0) break;
+          const double margin = (rule.type == semantics::RuleType::kKeepOut ? rule.margin_m : 0.0) + extra_margin;
+          geometry::Box prism;
+          if (rule.type == semantics::RuleType::kNotAbove) {
+            // the vertical prism over the footprint (its AABB, inflated by the margin), from the
+            // object's bottom to 3 m above its top
+            const Vec3 lo(obj->aabb_min.x() - rule.margin_m, obj->aabb_min.y() - rule.margin_m, obj->aabb_min.z());
+            const Vec3 hi(obj->aabb_max.x() + rule.margin_m, obj->aabb_max.y() + rule.margin_m, obj->aabb_max.z() + 3.0);
+            prism.center = 0.5 * (lo + hi);
+            prism.half_extents = 0.5 * (hi - lo);
+          }
+          if (held_subject) {
+            const bool keep_out = rule.type == semantics::RuleType::kKeepOut;
+            const geometry::DistanceResult r = keep_out ? geometry::distance(obj->shape, held_world) : geometry::distance(prism, held_world);
+            distance_row(r, arm, tcp_link, 0.0, margin, qd, rname, " [held]");
+            // Plus the held object's nearest vertices as point rows: when a face of the held object
+            // lies parallel to the region's face, the hull witness is the middle of the contact
+            // and moves with the mean of its corners; the vertex rows keep each corner out.
+            constexpr int kNearest = 4;
+            std::array<double, kNearest> best_d;
+            std::array<int, kNearest> best_v;
+            best_d.fill(std::numeric_limits<double>::infinity());
+            best_v.fill(-1);
+            for (int v = 0; v < held_world.num_vertices(); ++v) {
+              const geometry::Sphere pt{held_world.vertex(v), 0.0};
+              const geometry::DistanceResult rv = keep_out ? geometry::distance(obj->shape, pt) : geometry::distance(prism, pt);
+              if (!rv.ok()) continue;
+              int slot = kNearest - 1;
+              if (rv.distance >= best_d[static_cast<std::size_t>(slot)]) continue;
+              while (slot > 0 && best_d[static_cast<std::size_t>(slot - 1)] > rv.distance) {
+                best_d[static_cast<std::size_t>(slot)] = best_d[static_cast<std::size_t>(slot - 1)];
+                best_v[static_cast<std::size_t>(slot)] = best_v[static_cast<std::size_t>(slot - 1)];
+                --slot;
+              }
+              best_d[static_cast<std::size_t>(slot)] = rv.distance;
+              best_v[static_cast<std::size_t>(slot)] = v;
+            }
+            static const char* corner[kNearest] = {" [held corner 1]", " [held corner 2]", " [held corner 3]", " [held corner 4]"};
+            for (int c = 0; c < kNearest; ++c) {
+              if (best_v[static_cast<std::size_t>(c)] < 0) continue;
+              const geometry::Sphere pt{held_world.vertex(best_v[static_cast<std::size_t>(c)]), 0.0};
+              distance_row(keep_out ? geometry::distance(obj->shape, pt) : geometry::distance(prism, pt), arm, tcp_link, 0.0, margin, qd,
+                           rname, corner[c]);
+            }
+          } else {
+            for (std::size_t bi = 0; bi < bodies.size(); ++bi) {
+              const CollisionBody& b = bodies[bi];
+              if (!subject_has_body(rule.subject, b)) continue;
+              const geometry::DistanceResult r = rule.type == semantics::RuleType::kKeepOut ? geometry::distance(obj->shape, world[bi])
+                                                                                            : geometry::distance(prism, world[bi]);
+              distance_row(r, arm, b.link, b.shape.radius, margin, qd, rname, b.name.c_str() + b.name.find('/'));
+            }
+          }
+          break;
+        }
+        case semantics::RuleType::kKeepUpright: {
+          if (!held_subject) break;
+          const semantics::CompiledObject& ho = objects[static_cast<std::size_t>(rule.subject_object)];
+          const Vec3 u = tcp_pose[static_cast<std::size_t>(arm)].linear() * ho.up_axis;  // world up axis of the object
+          const Vec3 z = Vec3::UnitZ();
+          const double h = u.dot(z) - std::cos(rule.max_tilt_rad);
+          const int row = push_semantic(h, rname, " [tilt]");
+          if (row < 0) break;
+          // ḣ = (ω × u)·z = ω·(u × z), ω = Σ z_k q̇_k over the TCP link's joints
+          const Vec3 w = u.cross(z);
+          grad.setZero();
+          const Data& d = *aw.data;
+          for (int k = tcp_link; k >= 0; k = aw.model->compiled(k).parent) grad[aw.offset + k] = d.axis[static_cast<std::size_t>(k)].dot(w);
+          double bias = 0.0;
+          if (level == FilterLevel::kTorque) {
+            const Vec3& om = d.omega[static_cast<std::size_t>(tcp_link)];
+            const Vec3 alpha_b = point_bias_acceleration(*aw.model, d, tcp_link, tcp_pose[static_cast<std::size_t>(arm)].translation()).tail<3>();
+            bias = z.dot(om.cross(om.cross(u))) + alpha_b.dot(w);  // ḧ at q̈ = 0
+          }
+          emit(row, BarrierCategory::kSemantic, h, 0.0, bias, qd);
+          break;
+        }
+        case semantics::RuleType::kSpeedNear: {
+          if (!obj) break;
+          const Vec3 p = tcp_pose[static_cast<std::size_t>(arm)].translation();
+          const geometry::DistanceResult r = geometry::distance(obj->shape, geometry::Sphere{p, 0.0});
+          if (!r.ok()) break;
+          const double v = rule.v_max_mps * speed_scale + s.speed_blend_per_m * std::max(0.0, r.distance - rule.radius_m);
+          speed_rows(arm, tcp_link, p, v / std::sqrt(3.0), rname);
+          break;
+        }
+      }
+    }
   }
 
   // Nominal command per arm (eqs 20–23 velocity, 30–33 torque) into u_nom.
@@ -685,7 +901,9 @@ struct CellFilter::Impl {
     l.head(m).noalias() = rows.A.topRows(m) * u_nom;
     l.head(m) = rows.b.head(m) - l.head(m);
     const qp::ProblemView hard_problem(P, qvec, rows.A.topRows(m), l.head(m), u.head(m), lb, ub);
-    qp::Status st = have_warm ? hard.solve(hard_problem, result, qp::WarmStart{warm_rows, warm_bounds})
+    // the warm-start guess covers exactly the live rows (the C_sem block changes size)
+    qp::Status st = have_warm ? hard.solve(hard_problem, result,
+                                           qp::WarmStart{std::span<const qp::ActiveSide>(warm_rows.data(), static_cast<std::size_t>(m)), warm_bounds})
                               : hard.solve(hard_problem, result);
     diag.qp_iterations = result.iterations;
     diag.outcome = FilterOutcome::kModified;
@@ -772,6 +990,12 @@ CellFilter::CellFilter(CellFilter&&) noexcept = default;
 CellFilter& CellFilter::operator=(CellFilter&&) noexcept = default;
 
 void CellFilter::set_environment(Environment env) { impl_->set_environment(std::move(env)); }
+
+void CellFilter::attach_scene(semantics::SceneBuffer* buffer, semantics::StalePolicy policy) {
+  impl_->scene_buffer = buffer;
+  impl_->stale_policy = policy;
+  impl_->have_warm = false;
+}
 
 StepStatus CellFilter::step(const Eigen::Ref<const Eigen::VectorXd>& q, const Eigen::Ref<const Eigen::VectorXd>& qd,
                             const Nominal& nominal, Eigen::Ref<Eigen::VectorXd> command) noexcept {

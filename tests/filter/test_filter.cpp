@@ -449,3 +449,143 @@ TEST(Filter, TaskForceBoundHolds) {
 }
 
 }  // namespace
+
+// --- C_sem: the semantic rules of a scene (paper Table 4, {laptop, electronic devices}) ---------
+#include "semsafe/rules.hpp"
+#include "semsafe/scene.hpp"
+
+namespace {
+
+struct SemanticFixture {
+  semsafe::semantics::SceneBuffer buffer{semsafe::semantics::SceneCapacity{}, 1e9};
+  SemanticFixture() {
+    using namespace semsafe::semantics;
+    const semsafe::Cell& c = cell();
+    const Scene scene = load_scene_file(semsafe::testing::model_path("scenes/table4_electronics.json"), SceneLimits::for_cell(c));
+    std::vector<SourcedRules> sources{{RuleSource::kBuiltIn, "builtin", builtin_rules(scene)}};
+    const MergedRules merged = merge_rules(sources, scene);
+    buffer.publish(scene, merged);
+  }
+};
+
+TEST(SemanticRows, PresentForTheSceneAndMatchFiniteDifferences) {
+  using namespace semsafe;
+  SemanticFixture fx;
+  for (FilterLevel level : {FilterLevel::kVelocity, FilterLevel::kTorque}) {
+    FilterSettings s;
+    for (auto& k : s.class_k) k = ClassK{0.0, 0.0, 0.0};
+    s.sampled_data_correction = false;
+    s.exact_drift_distance_m = std::numeric_limits<double>::infinity();
+    CellFilter f(cell(), level, s, semsafe::testing::cell_environment());
+    CellFilter g(cell(), level, s, semsafe::testing::cell_environment());
+    f.attach_scene(&fx.buffer);
+    g.attach_scene(&fx.buffer);
+    std::mt19937 rng(8);
+    std::uniform_real_distribution<double> u(-1.0, 1.0);
+    Nominal nom;
+    Eigen::VectorXd cmd(f.dof()), cmd2(f.dof());
+    double worst = 0.0;
+    std::string worst_name;
+    int checked = 0, kinds[4] = {0, 0, 0, 0};
+    for (int trial = 0; trial < 30; ++trial) {
+      const Eigen::VectorXd q = semsafe::testing::random_config(f, rng);
+      Eigen::VectorXd qd(f.dof()), tau(f.dof());
+      for (int j = 0; j < f.dof(); ++j) {
+        qd[j] = 0.5 * u(rng);
+        tau[j] = 10.0 * u(rng);
+      }
+      ASSERT_EQ(f.step(q, qd, nom, cmd), StepStatus::kOk);
+      const RowSet& R = f.rows();
+      Eigen::VectorXd qdd = Eigen::VectorXd::Zero(f.dof());
+      if (level == FilterLevel::kTorque)
+        for (int a = 0; a < 2; ++a) {
+          const Model& m = cell().robots[static_cast<std::size_t>(a)].model;
+          Data d(m);
+          qdd.segment(6 * a, 6) = forward_dynamics(m, d, q.segment(6 * a, 6), qd.segment(6 * a, 6), tau.segment(6 * a, 6));
+        }
+      const double dt = 1e-5;
+      auto h_at = [&](double t, Eigen::VectorXd& out) {
+        EXPECT_EQ(g.step(q + t * qd + 0.5 * t * t * qdd, qd + t * qdd, nom, cmd2), StepStatus::kOk);
+        out = g.rows().h.head(g.rows().size);
+      };
+      Eigen::VectorXd hp, h0, hm;
+      h_at(dt, hp);
+      h_at(0.0, h0);
+      h_at(-dt, hm);
+      for (int r = 0; r < R.size; ++r) {
+        if (R.category[static_cast<std::size_t>(r)] != BarrierCategory::kSemantic) continue;
+        const std::string& nm = f.row_name(r);
+        const bool speed = nm.find("(v_") != std::string::npos;
+        kinds[nm.find("not_above") != std::string::npos ? 0 : nm.find("keep_upright") != std::string::npos ? 1 : speed ? 2 : 3]++;
+        if (speed) continue;  // speed rows constrain q̇ itself (checked in the closed loop)
+        if (std::abs(hp[r] - hm[r]) > 1e-3) continue;
+        const double fd = level == FilterLevel::kVelocity ? (hp[r] - hm[r]) / (2 * dt) : (hp[r] - 2 * h0[r] + hm[r]) / (dt * dt);
+        const double row = R.A.row(r).dot(level == FilterLevel::kTorque ? tau : qd) - R.b[r];
+        const double err = std::abs(fd - row) / std::max(1.0, std::abs(fd));
+        ++checked;
+        if (err > worst) {
+          worst = err;
+          worst_name = nm;
+        }
+      }
+    }
+    std::printf("[%s] C_sem rows: not_above %d, keep_upright %d, speed %d, other %d; %d checked, worst relative |row − FD| %.2e (%s)\n",
+                level == FilterLevel::kTorque ? "torque" : "velocity", kinds[0], kinds[1], kinds[2], kinds[3], checked, worst, worst_name.c_str());
+    EXPECT_GT(kinds[0], 0);
+    EXPECT_GT(kinds[1], 0);
+    EXPECT_GT(checked, 50);
+    // not_above/keep_out use the point drift term (witness sliding omitted), keep_upright is exact
+    EXPECT_LT(worst, level == FilterLevel::kTorque ? 0.5 : 1e-6);
+  }
+}
+
+// Sem-CBF keeps the carried cup out of the prism over the laptop and upright, where Geo-CBF
+// (geometry only) lets the nominal carry it straight over the laptop.
+TEST(SemanticRows, SemCbfKeepsTheRulesWhereGeoCbfDoesNot) {
+  using namespace semsafe;
+  SemanticFixture fx, fx_judge;  // one reader per SceneBuffer
+  for (FilterLevel level : {FilterLevel::kVelocity, FilterLevel::kTorque}) {
+    double min_sem[2] = {1e9, 1e9};
+    for (int semantic = 0; semantic < 2; ++semantic) {
+      FilterSettings s;
+      CellFilter f(cell(), level, s, semsafe::testing::cell_environment());
+      CellFilter judge(cell(), level, s, semsafe::testing::cell_environment());  // measures C_sem on any run
+      judge.attach_scene(&fx_judge.buffer);
+      if (semantic) f.attach_scene(&fx.buffer);
+      semsafe::testing::Plant plant(cell(), level, s.period_s);
+      plant.q = home(f);
+      plant.qd = Eigen::VectorXd::Zero(f.dof());
+      Mat3 down;
+      down << 1, 0, 0, 0, -1, 0, 0, 0, -1;
+      Nominal nom;
+      nom.targets.resize(2);
+      nom.targets[0] = {true, Vec3(0.6, 0.3, 0.25), down, Vec3::Zero(), Vec3::Zero()};  // right above the laptop
+      Eigen::VectorXd cmd(f.dof()), cmd2(f.dof());
+      for (int k = 0; k < 1500; ++k) {
+        ASSERT_EQ(f.step(plant.q, plant.qd, nom, cmd), StepStatus::kOk);
+        judge.step(plant.q, plant.qd, nom, cmd2);
+        if (std::getenv("SEMSAFE_DEBUG_SEM") && semantic && judge.diagnostics().h_min[3] < min_sem[semantic] && judge.diagnostics().h_min[3] < 0)
+          for (int r = 0; r < judge.diagnostics().rows; ++r)
+            if (judge.rows().h[r] == judge.diagnostics().h_min[3])
+              std::printf("  step %d h %.3e %s outcome %d\n", k, judge.rows().h[r], judge.row_name(r).c_str(), int(f.diagnostics().outcome));
+        min_sem[semantic] = std::min(min_sem[semantic], judge.diagnostics().h_min[3]);
+        if (semantic) {
+          EXPECT_GT(f.diagnostics().semantic_rows, 0);
+        }
+        plant.step(cmd);
+      }
+      if (std::getenv("SEMSAFE_DEBUG_SEM")) {
+        Data d(cell().robots[0].model);
+        forward_kinematics(cell().robots[0].model, d, plant.q.head(6));
+        const Vec3 p = d.frame[static_cast<std::size_t>(cell().robots[0].model.require_frame("tcp"))].translation();
+        std::printf("  qp %d rows %d; semantic=%d final tcp (%.3f %.3f %.3f), outcome %d, h_min %.3f %.3f %.3f %.3f\n", f.diagnostics().qp_status, f.diagnostics().rows, semantic, p.x(), p.y(), p.z(),
+                    int(f.diagnostics().outcome), f.diagnostics().h_min[0], f.diagnostics().h_min[1], f.diagnostics().h_min[2], f.diagnostics().h_min[3]);
+      }
+    }
+    std::printf("[%s] min h C_sem: Geo-CBF %.4f, Sem-CBF %.2e\n", level == FilterLevel::kTorque ? "torque" : "velocity", min_sem[0], min_sem[1]);
+    EXPECT_LT(min_sem[0], -0.01);  // geometry alone carries the cup over the laptop
+    EXPECT_GE(min_sem[1], -1e-6);  // the semantic filter does not
+  }
+}
+
+}  // namespace
