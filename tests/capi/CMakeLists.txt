@@ -114,3 +114,12 @@ if(SEMSAFE_FUZZ)
     set_tests_properties(fuzz_${t} PROPERTIES LABELS "fuzz" TIMEOUT 900)
   endforeach()
 endif()
+
+# Rust binding: `cargo test --offline` (no crates from the network) against this build's library.
+find_program(CARGO cargo HINTS $ENV{HOME}/.cargo/bin)
+if(CARGO)
+  add_test(NAME rust_binding COMMAND ${CMAKE_COMMAND} -E env SEMSAFE_LIB_DIR=$<TARGET_FILE_DIR:semsafe>
+    SEMSAFE_MODELS_DIR=${_models} CARGO_TARGET_DIR=${CMAKE_CURRENT_BINARY_DIR}/rust-target
+    ${CARGO} test --offline --quiet WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}/bindings/rust)
+  set_tests_properties(rust_binding PROPERTIES LABELS "capi;rust" TIMEOUT 900)
+endif()
