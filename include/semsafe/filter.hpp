@@ -83,6 +83,10 @@ struct FilterSettings {
   // speed_near: outside the rule's radius the allowed speed grows by this rate per metre of
   // distance, so the bound fades in continuously instead of switching at the radius [1/s].
   double speed_blend_per_m = 4.0;
+  // C_sem distance rows (keep_out, not_above) act this far inside the rule's boundary [m], so that
+  // the sampled-data and linearisation errors of a sustained push (~0.3 mm at 500 Hz) stay on the
+  // safe side; h in the diagnostics is the rule's own value.
+  double semantic_robustness_m = 1e-3;
   double stale_input_s = 0.0;              // unused here; semantic staleness lives in the scene layer
 };
 

@@ -87,7 +87,8 @@ struct CellFilter::Impl {
   semantics::SceneBuffer* scene_buffer = nullptr;
   semantics::StalePolicy stale_policy;
   int first_semantic_name = 0;           // names[first_semantic_name + k] are the C_sem row names
-  geometry::ConvexPolytope held_world;   // scratch: a held object in the world
+  geometry::ConvexPolytope held_world;      // scratch: a held object in the world
+  geometry::ConvexPolytope held_world_eps;  // the same at q + ε q̇
   std::array<Iso3, semantics::kMaxArms> tcp_pose{};
 
   Impl(const Cell& c, FilterLevel lv, FilterSettings st, Environment e)
@@ -495,8 +496,9 @@ struct CellFilter::Impl {
   // A distance row between a static region (shape A, world) and a point-attached body of arm
   // `arm_index`/`link` (the witness on B), with h = distance − margin. `radius_b` moves the
   // witness from B's surface onto its core (capsule axis); 0 for polytopes.
-  void distance_row(const geometry::DistanceResult& r, int arm_index, int link, double radius_b, double margin,
-                    const Eigen::VectorXd& qd, const char* rule_name, const char* detail) noexcept {
+  // `r_eps` (torque level, may be null): the same query at q + ε q̇, for the exact drift term.
+  void distance_row(const geometry::DistanceResult& r, const geometry::DistanceResult* r_eps, int arm_index, int link, double radius_b,
+                    double margin, const Eigen::VectorXd& qd, const char* rule_name, const char* detail) noexcept {
     if (!r.ok()) return;
     const double h = r.distance - margin;
     const int row = push_semantic(h, rule_name, detail);
@@ -505,8 +507,18 @@ struct CellFilter::Impl {
     const ArmWork& ab = arms[static_cast<std::size_t>(arm_index)];
     const Vec3 pb = r.point_b + radius_b * r.normal;
     add_point_gradient(ab, link, pb, r.normal, 1.0, grad);
-    const double bias = level == FilterLevel::kTorque ? point_bias(ab, link, pb, r.normal) : 0.0;
-    emit(row, BarrierCategory::kSemantic, h, 0.0, bias, qd);
+    double bias = 0.0;
+    if (level == FilterLevel::kTorque) {
+      bias = point_bias(ab, link, pb, r.normal);
+      if (r_eps && r_eps->ok() && h < s.exact_drift_distance_m && (r_eps->point_a - r.point_a).norm() < 1e-4 &&
+          (r_eps->point_b - r.point_b).norm() < 1e-4) {
+        const Vec3 pbe = r_eps->point_b + radius_b * r_eps->normal;
+        const double hdot_eps = r_eps->normal.dot(point_velocity(*ab.model, *ab.ahead, link, pbe).head<3>());
+        bias = (hdot_eps - grad.dot(qd)) / kDriftEps;
+      }
+    }
+    // the row keeps a small robustness margin inside the rule's boundary; diagnostics report h
+    emit(row, BarrierCategory::kSemantic, h - s.semantic_robustness_m, 0.0, bias, qd);
   }
 
   // speed ≤ v_allow per world axis for a point on a link: rows ∓(J_i q̇) ≥ −v_allow (velocity) or
@@ -571,10 +583,13 @@ struct CellFilter::Impl {
       // the held object (subject of kHeldObject rules) in the world
       const bool held_subject = rule.subject.kind == semantics::SubjectKind::kHeldObject && rule.subject_object >= 0 &&
                                 rule.subject_object < static_cast<int>(objects.size());
+      const bool torque = level == FilterLevel::kTorque;
+      const Iso3& T_eps = aw.ahead->frame[static_cast<std::size_t>(aw.tcp)];  // TCP at q + ε q̇ (torque level)
       if (held_subject) {
         const semantics::CompiledObject& ho = objects[static_cast<std::size_t>(rule.subject_object)];
         const Iso3& T = tcp_pose[static_cast<std::size_t>(arm)];
         held_world = ho.shape.transformed(T.linear(), T.translation());
+        if (torque) held_world_eps = ho.shape.transformed(T_eps.linear(), T_eps.translation());
       }
       switch (rule.type) {
         case semantics::RuleType::kKeepOut:
@@ -593,7 +608,9 @@ struct CellFilter::Impl {
           if (held_subject) {
             const bool keep_out = rule.type == semantics::RuleType::kKeepOut;
             const geometry::DistanceResult r = keep_out ? geometry::distance(obj->shape, held_world) : geometry::distance(prism, held_world);
-            distance_row(r, arm, tcp_link, 0.0, margin, qd, rname, " [held]");
+            geometry::DistanceResult re;
+            if (torque) re = keep_out ? geometry::distance(obj->shape, held_world_eps) : geometry::distance(prism, held_world_eps);
+            distance_row(r, torque ? &re : nullptr, arm, tcp_link, 0.0, margin, qd, rname, " [held]");
             // Plus the held object's nearest vertices as point rows: when a face of the held object
             // lies parallel to the region's face, the hull witness is the middle of the contact
             // and moves with the mean of its corners; the vertex rows keep each corner out.
@@ -620,16 +637,23 @@ struct CellFilter::Impl {
             for (int c = 0; c < kNearest; ++c) {
               if (best_v[static_cast<std::size_t>(c)] < 0) continue;
               const geometry::Sphere pt{held_world.vertex(best_v[static_cast<std::size_t>(c)]), 0.0};
-              distance_row(keep_out ? geometry::distance(obj->shape, pt) : geometry::distance(prism, pt), arm, tcp_link, 0.0, margin, qd,
-                           rname, corner[c]);
+              geometry::DistanceResult re;
+              if (torque) {
+                const geometry::Sphere pe{held_world_eps.vertex(best_v[static_cast<std::size_t>(c)]), 0.0};
+                re = keep_out ? geometry::distance(obj->shape, pe) : geometry::distance(prism, pe);
+              }
+              distance_row(keep_out ? geometry::distance(obj->shape, pt) : geometry::distance(prism, pt), torque ? &re : nullptr, arm, tcp_link,
+                           0.0, margin, qd, rname, corner[c]);
             }
           } else {
             for (std::size_t bi = 0; bi < bodies.size(); ++bi) {
               const CollisionBody& b = bodies[bi];
               if (!subject_has_body(rule.subject, b)) continue;
-              const geometry::DistanceResult r = rule.type == semantics::RuleType::kKeepOut ? geometry::distance(obj->shape, world[bi])
-                                                                                            : geometry::distance(prism, world[bi]);
-              distance_row(r, arm, b.link, b.shape.radius, margin, qd, rname, b.name.c_str() + b.name.find('/'));
+              const bool keep_out = rule.type == semantics::RuleType::kKeepOut;
+              const geometry::DistanceResult r = keep_out ? geometry::distance(obj->shape, world[bi]) : geometry::distance(prism, world[bi]);
+              geometry::DistanceResult re;
+              if (torque) re = keep_out ? geometry::distance(obj->shape, world_eps[bi]) : geometry::distance(prism, world_eps[bi]);
+              distance_row(r, torque ? &re : nullptr, arm, b.link, b.shape.radius, margin, qd, rname, b.name.c_str() + b.name.find('/'));
             }
           }
           break;
