@@ -299,13 +299,16 @@ struct CellFilter::Impl {
 
   double A_radius(int body) const noexcept { return bodies[static_cast<std::size_t>(body)].shape.radius; }
 
-  void update_bodies() noexcept {
+  // Collision bodies in world coordinates from each arm's current (ahead = false) or
+  // drift-shifted (ahead = true) kinematics.
+  void update_bodies(std::vector<geometry::Capsule>& out, bool ahead) noexcept {
     for (std::size_t i = 0; i < bodies.size(); ++i) {
       const CollisionBody& b = bodies[i];
-      const Data& d = *arms[static_cast<std::size_t>(b.arm)].data;
-      world[i].a = to_world(d, b.link, b.shape.a);
-      world[i].b = to_world(d, b.link, b.shape.b);
-      world[i].radius = b.shape.radius;
+      const ArmWork& a = arms[static_cast<std::size_t>(b.arm)];
+      const Data& d = ahead ? *a.ahead : *a.data;
+      out[i].a = to_world(d, b.link, b.shape.a);
+      out[i].b = to_world(d, b.link, b.shape.b);
+      out[i].radius = b.shape.radius;
     }
   }
 
@@ -870,20 +873,14 @@ struct CellFilter::Impl {
     if (nom.source == Nominal::Source::kJointCommand) u_nom = nom.joint_command;
     else nominal_from_targets(q, qd, nom);
     objective();
-    update_bodies();
+    update_bodies(world, false);
     if (level == FilterLevel::kTorque) {
       for (ArmWork& a : arms) {
         a.q1 = q.segment(a.offset, a.dof) + kDriftEps * qd.segment(a.offset, a.dof);
         forward_kinematics(*a.model, *a.ahead, a.q1);
         forward_velocity(*a.model, *a.ahead, qd.segment(a.offset, a.dof));
       }
-      for (std::size_t i = 0; i < bodies.size(); ++i) {
-        const CollisionBody& b = bodies[i];
-        const Data& d = *arms[static_cast<std::size_t>(b.arm)].ahead;
-        world_eps[i].a = to_world(d, b.link, b.shape.a);
-        world_eps[i].b = to_world(d, b.link, b.shape.b);
-        world_eps[i].radius = b.shape.radius;
-      }
+      update_bodies(world_eps, true);
     }
     diag.status = StepStatus::kOk;
     if (!build_rows(q, qd)) {
