@@ -86,7 +86,10 @@ typedef enum semsafe_status_t {
   SEMSAFE_ERR_CAPACITY = 7,
   SEMSAFE_ERR_INTERNAL = 8,
   SEMSAFE_ERR_OUT_OF_MEMORY = 9,
-  SEMSAFE_ERR_WRONG_STATE = 10 /* a call in the wrong order (e.g. row names before any step) */
+  SEMSAFE_ERR_WRONG_STATE = 10, /* a call in the wrong order (e.g. row names before any step) */
+  /* Not a status. Keeps every enum of this header 32-bit with every int value representable, so
+   * that an unknown value from a caller is well-defined in C++ too (found by UBSan fuzzing). */
+  SEMSAFE_STATUS_FORCE_INT32 = 0x7fffffff
 } semsafe_status_t;
 
 /* Library version as MAJOR*10000 + MINOR*100 + PATCH. Thread-safe, [rt]. */
@@ -174,7 +177,8 @@ typedef struct semsafe_filter_t semsafe_filter_t;
 
 typedef enum semsafe_filter_level_t {
   SEMSAFE_LEVEL_VELOCITY = 0, /* u = q̇ [rad/s] (eqs 20–29) */
-  SEMSAFE_LEVEL_TORQUE = 1    /* u = Γ [N·m]   (eqs 30–33, HOCBF rows) */
+  SEMSAFE_LEVEL_TORQUE = 1,   /* u = Γ [N·m]   (eqs 30–33, HOCBF rows) */
+  SEMSAFE_LEVEL_FORCE_INT32 = 0x7fffffff /* not a level (see SEMSAFE_STATUS_FORCE_INT32) */
 } semsafe_filter_level_t;
 
 /* Barrier categories (index into semsafe_diagnostics_t.h_min). */
@@ -182,7 +186,8 @@ typedef enum semsafe_category_t {
   SEMSAFE_CATEGORY_LIMIT = 0,       /* C_lim: joint limits */
   SEMSAFE_CATEGORY_SELF = 1,        /* C_self: arm–arm and within-arm collisions */
   SEMSAFE_CATEGORY_ENVIRONMENT = 2, /* C_env: table, obstacles, moving spheres, workspace */
-  SEMSAFE_CATEGORY_SEMANTIC = 3     /* C_sem: semantic rules (scene API, not yet in the C ABI) */
+  SEMSAFE_CATEGORY_SEMANTIC = 3,    /* C_sem: semantic rules (scene API, not yet in the C ABI) */
+  SEMSAFE_CATEGORY_FORCE_INT32 = 0x7fffffff /* not a category (see SEMSAFE_STATUS_FORCE_INT32) */
 } semsafe_category_t;
 #define SEMSAFE_CATEGORY_COUNT 4
 /* "C_lim", "C_self", "C_env", "C_sem"; "unknown" otherwise. Thread-safe, [rt]. */

@@ -111,7 +111,8 @@ if(SEMSAFE_FUZZ)
     file(MAKE_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/fuzz_corpus/${t})
     add_test(NAME fuzz_${t} COMMAND fuzz_${t} -max_total_time=${SEMSAFE_FUZZ_SECONDS} -timeout=20 -rss_limit_mb=4096
       -print_final_stats=1 ${CMAKE_CURRENT_BINARY_DIR}/fuzz_corpus/${t} ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus/${t})
-    set_tests_properties(fuzz_${t} PROPERTIES LABELS "fuzz" TIMEOUT 900)
+    set_tests_properties(fuzz_${t} PROPERTIES LABELS "fuzz" TIMEOUT 900
+      ENVIRONMENT "LSAN_OPTIONS=suppressions=${CMAKE_CURRENT_SOURCE_DIR}/fuzz/lsan.supp;UBSAN_OPTIONS=print_stacktrace=1")
   endforeach()
 endif()
 
@@ -122,4 +123,10 @@ if(CARGO)
     SEMSAFE_MODELS_DIR=${_models} CARGO_TARGET_DIR=${CMAKE_CURRENT_BINARY_DIR}/rust-target
     ${CARGO} test --offline --quiet WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}/bindings/rust)
   set_tests_properties(rust_binding PROPERTIES LABELS "capi;rust" TIMEOUT 900)
+endif()
+
+# C ABI vs C++ step time (Google Benchmark; smoke-run by ctest with the bench-smoke label).
+semsafe_add_benchmark(semsafe_bench_capi SOURCES bench_capi.cpp LIBS semsafe)
+if(TARGET semsafe_bench_capi)
+  target_include_directories(semsafe_bench_capi PRIVATE ${PROJECT_SOURCE_DIR}/capi)
 endif()
