@@ -311,6 +311,26 @@ TEST(CApi, MalformedJsonFiles) {
   EXPECT_EQ(semsafe_model_load_json_file(models("robots/ur5e.urdf").c_str(), &m, err, sizeof err), SEMSAFE_ERR_PARSE);
 }
 
+// Header table row "too large obstacle hull": more than 64 hull vertices is a capacity error.
+TEST(CApi, ObstacleHullBeyondCapacity) {
+  Cell cell;
+  std::vector<double> pts;
+  for (int i = 0; i < 200; ++i) {  // a Fibonacci sphere: every point is a hull vertex
+    const double z = 1.0 - 2.0 * (i + 0.5) / 200.0, r = std::sqrt(1.0 - z * z), phi = 2.399963229728653 * i;
+    pts.insert(pts.end(), {0.5 + 0.1 * r * std::cos(phi), 0.1 * r * std::sin(phi), 0.5 + 0.1 * z});
+  }
+  semsafe_obstacle_t obs{pts.data(), 200, "ball"};
+  semsafe_environment_t env;
+  semsafe_environment_default(&env);
+  env.obstacles = &obs;
+  env.obstacle_count = 1;
+  semsafe_filter_t* f = nullptr;
+  char err[512];
+  EXPECT_EQ(semsafe_filter_create(cell.c, SEMSAFE_LEVEL_VELOCITY, nullptr, &env, &f, err, sizeof err), SEMSAFE_ERR_CAPACITY) << err;
+  EXPECT_NE(std::string(err).find("'ball'"), std::string::npos) << err;
+  EXPECT_EQ(f, nullptr);
+}
+
 TEST(CApi, TheCellKeepsItsArrays) {
   Cell cell;
   std::array<double, kN> lo{}, hi{}, v{}, tau{};
