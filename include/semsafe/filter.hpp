@@ -87,6 +87,9 @@ struct FilterSettings {
   // the sampled-data and linearisation errors of a sustained push (~0.3 mm at 500 Hz) stay on the
   // safe side; h in the diagnostics is the rule's own value.
   double semantic_robustness_m = 1e-3;
+  // UR-style reduced mode switch (operator or safety input): when true every arm uses the scene's
+  // reduced limit set. May be changed between steps (settings()), no new set-up needed.
+  bool reduced_mode = false;
   double stale_input_s = 0.0;              // unused here; semantic staleness lives in the scene layer
 };
 
@@ -130,6 +133,7 @@ struct Diagnostics {
   bool scene_stale = false;         // an attached scene is missing or older than its max age
   std::uint64_t scene_sequence = 0; // sequence number of the scene used (0 = none)
   int semantic_rows = 0;            // C_sem rows this step
+  bool reduced_mode = false;        // some arm ran under the reduced limit set this step
 };
 
 // One collision body of the cell: a capsule (or sphere) fixed to an arm's link.

@@ -524,29 +524,40 @@ struct CellFilter::Impl {
     emit(row, BarrierCategory::kSemantic, h - s.semantic_robustness_m, 0.0, bias, qd);
   }
 
-  // speed ≤ v_allow per world axis for a point on a link: rows ∓(J_i q̇) ≥ −v_allow (velocity) or
-  // the relative-degree-one barrier on h = v_allow ∓ v_i (torque).
-  void speed_rows(int arm_index, int link, const Vec3& p, double v_allow, const char* rule_name) noexcept {
+  struct WeightedPoint {
+    int link;
+    Vec3 p;
+    double w;
+  };
+
+  // A weighted sum of point velocities s = Σ wᵢ v(pᵢ) (a TCP or elbow speed: one point, w = 1; an
+  // arm's momentum: the link CoMs weighted by their masses) bounded per world axis,
+  // sign·s_axis ≤ v_allow: rows ∓(∂s/∂q̇) q̇ ≥ −v_allow (velocity level), or the relative-degree-one
+  // barrier on h = v_allow ∓ s_axis (torque level).
+  void speed_rows(int arm_index, std::span<const WeightedPoint> pts, double v_allow, const char* rule_name) noexcept {
     const ArmWork& a = arms[static_cast<std::size_t>(arm_index)];
-    const Vector6d vel = point_velocity(*a.model, *a.data, link, p);
-    const Vector6d acc_bias = level == FilterLevel::kTorque ? point_bias_acceleration(*a.model, *a.data, link, p) : Vector6d::Zero();
+    Vec3 vel = Vec3::Zero(), acc_bias = Vec3::Zero();
+    for (const WeightedPoint& wp : pts) {
+      vel += wp.w * point_velocity(*a.model, *a.data, wp.link, wp.p).head<3>();
+      if (level == FilterLevel::kTorque) acc_bias += wp.w * point_bias_acceleration(*a.model, *a.data, wp.link, wp.p).head<3>();
+    }
     static const char* detail[6] = {" (v_x+)", " (v_x-)", " (v_y+)", " (v_y-)", " (v_z+)", " (v_z-)"};
     for (int k = 0; k < 6; ++k) {
       const int axis = k / 2;
-      const double sign = k % 2 ? -1.0 : 1.0;  // constrain sign·v_axis ≤ v_allow
+      const double sign = k % 2 ? -1.0 : 1.0;  // constrain sign·s_axis ≤ v_allow
       Vec3 e = Vec3::Zero();
       e[axis] = sign;
       const double h = v_allow - sign * vel[axis];
       const int row = push_semantic(h, rule_name, detail[k]);
       if (row < 0) return;
       grad.setZero();
-      add_point_gradient(a, link, p, e, 1.0, grad);  // grad·q̇ = sign·v_axis
+      for (const WeightedPoint& wp : pts) add_point_gradient(a, wp.link, wp.p, e, wp.w, grad);  // grad·q̇ = sign·s_axis
       const ClassK& ck = s.class_k[static_cast<std::size_t>(BarrierCategory::kSemantic)];
       if (level == FilterLevel::kVelocity) {
         rows.A.row(row) = -grad.transpose();
         rows.b[row] = -v_allow;
       } else {
-        // ḣ = −sign·a_axis = −grad M⁻¹(Γ − nle) − sign·(J̇q̇)_axis ≥ −γ h
+        // ḣ = −sign·ṡ_axis = −grad M⁻¹(Γ − nle) − sign·(Σ wᵢ J̇q̇ᵢ)_axis ≥ −γ h
         double rhs = -ck.gamma * h + sign * acc_bias[axis];
         const double* g = grad.data() + a.offset;
         for (int c = 0; c < a.dof; ++c) {
@@ -557,6 +568,43 @@ struct CellFilter::Impl {
           rhs += g[c] * a.qdd_corr[c];
         }
         rows.b[row] = rhs;
+      }
+    }
+  }
+
+  // UR-style limits of the scene's SafetyLimits (normal or reduced set, by flag or trigger plane):
+  // TCP speed, elbow speed (origin of the forearm link, link 2) and momentum (link CoMs with their
+  // masses, tool included, plus a held object's mass at the TCP).
+  void ur_limit_rows(const semantics::CompiledScene& scene, double speed_scale) noexcept {
+    const int narms = static_cast<int>(std::min<std::size_t>(arms.size(), semantics::kMaxArms));
+    std::array<Vec3, semantics::kMaxArms> tcp_p{};
+    for (int a = 0; a < narms; ++a) tcp_p[static_cast<std::size_t>(a)] = tcp_pose[static_cast<std::size_t>(a)].translation();
+    const semantics::ActiveLimits lim = semantics::active_limits(scene.limits, s.reduced_mode || (diag.scene_stale && stale_policy.force_reduced_limits),
+                                                                 std::span<const Vec3>(tcp_p.data(), static_cast<std::size_t>(narms)));
+    diag.reduced_mode = false;
+    for (int a = 0; a < narms; ++a) {
+      const semantics::LimitSet& L = lim.arm[static_cast<std::size_t>(a)];
+      diag.reduced_mode = diag.reduced_mode || lim.reduced[static_cast<std::size_t>(a)];
+      const ArmWork& aw = arms[static_cast<std::size_t>(a)];
+      const int tcp_link = aw.model->frames()[static_cast<std::size_t>(aw.tcp)].link;
+      const double inv_sqrt3 = 1.0 / std::sqrt(3.0);
+      if (std::isfinite(L.tcp_speed_mps)) {
+        const WeightedPoint wp{tcp_link, tcp_p[static_cast<std::size_t>(a)], 1.0};
+        speed_rows(a, std::span<const WeightedPoint>(&wp, 1), L.tcp_speed_mps * speed_scale * inv_sqrt3, "tcp_speed_limit");
+      }
+      if (std::isfinite(L.elbow_speed_mps) && aw.dof > 2) {
+        const WeightedPoint wp{2, aw.data->p[2], 1.0};
+        speed_rows(a, std::span<const WeightedPoint>(&wp, 1), L.elbow_speed_mps * speed_scale * inv_sqrt3, "elbow_speed_limit");
+      }
+      if (std::isfinite(L.momentum_kgmps)) {
+        std::array<WeightedPoint, 16> pts{};
+        int np = 0;
+        for (int j = 0; j < aw.dof && np < 15; ++j) pts[static_cast<std::size_t>(np++)] = {j, aw.data->com[static_cast<std::size_t>(j)], aw.model->compiled(j).mass};
+        const int held = scene.held_object[static_cast<std::size_t>(a)];
+        if (held >= 0 && held < scene.num_objects() && scene.objects()[static_cast<std::size_t>(held)].mass_kg > 0.0)
+          pts[static_cast<std::size_t>(np++)] = {tcp_link, tcp_p[static_cast<std::size_t>(a)], scene.objects()[static_cast<std::size_t>(held)].mass_kg};
+        speed_rows(a, std::span<const WeightedPoint>(pts.data(), static_cast<std::size_t>(np)), L.momentum_kgmps * speed_scale * inv_sqrt3,
+                   "momentum_limit");
       }
     }
   }
@@ -574,6 +622,7 @@ struct CellFilter::Impl {
     const double speed_scale = diag.scene_stale ? stale_policy.speed_scale : 1.0;
     const int narms = static_cast<int>(std::min<std::size_t>(arms.size(), semantics::kMaxArms));
     for (int a = 0; a < narms; ++a) tcp_pose[static_cast<std::size_t>(a)] = arms[static_cast<std::size_t>(a)].data->frame[static_cast<std::size_t>(arms[static_cast<std::size_t>(a)].tcp)];
+    ur_limit_rows(*scene, speed_scale);
     const auto objects = scene->objects();
     for (const semantics::CompiledRule& rule : scene->rules()) {
       const int arm = rule.subject.arm;
@@ -689,7 +738,8 @@ struct CellFilter::Impl {
           const geometry::DistanceResult r = geometry::distance(obj->shape, geometry::Sphere{p, 0.0});
           if (!r.ok()) break;
           const double v = rule.v_max_mps * speed_scale + s.speed_blend_per_m * std::max(0.0, r.distance - rule.radius_m);
-          speed_rows(arm, tcp_link, p, v / std::sqrt(3.0), rname);
+          const WeightedPoint wp{tcp_link, p, 1.0};
+          speed_rows(arm, std::span<const WeightedPoint>(&wp, 1), v / std::sqrt(3.0), rname);
           break;
         }
       }

@@ -589,3 +589,65 @@ TEST(SemanticRows, SemCbfKeepsTheRulesWhereGeoCbfDoesNot) {
 }
 
 }  // namespace
+
+namespace {
+
+// UR-style limits (semsafe.rules/1 "safety_limits"): the TCP speed stays within the normal limit,
+// and within the reduced one as soon as reduced mode is switched on at run time; the arm's
+// momentum stays within its limit. Both levels.
+TEST(SemanticRows, UrSpeedAndMomentumLimitsWithReducedMode) {
+  using namespace semsafe;
+  using namespace semsafe::semantics;
+  const std::string rules_json = R"({"format": "semsafe.rules/1", "rules": [],
+    "safety_limits": {"normal": {"tcp_speed_mps": 0.15, "momentum_kgmps": 0.6},
+                      "reduced": {"tcp_speed_mps": 0.05}}})";
+  for (FilterLevel level : {FilterLevel::kVelocity, FilterLevel::kTorque}) {
+    const Scene scene = load_scene_file(semsafe::testing::model_path("scenes/table4_electronics.json"), SceneLimits::for_cell(cell()));
+    std::vector<SourcedRules> src{{RuleSource::kExplicit, "test", parse_rules(rules_json, RuleContext::for_cell(cell()), &scene)}};
+    SceneBuffer buffer(SceneCapacity{}, 1e9);
+    buffer.publish(scene, merge_rules(src, scene));
+    FilterSettings s;
+    CellFilter f(cell(), level, s, semsafe::testing::cell_environment());
+    f.attach_scene(&buffer);
+    semsafe::testing::Plant plant(cell(), level, s.period_s);
+    plant.q = home(f);
+    plant.qd = Eigen::VectorXd::Zero(f.dof());
+    Nominal nom;
+    nom.targets.resize(2);
+    Data d0(cell().robots[0].model);
+    forward_kinematics(cell().robots[0].model, d0, plant.q.head(6));
+    const Iso3 T0 = d0.frame[static_cast<std::size_t>(cell().robots[0].model.require_frame("tcp"))];
+    Eigen::VectorXd cmd(f.dof());
+    double vmax_normal = 0, vmax_reduced = 0, pmax = 0;
+    const Model& m = cell().robots[0].model;
+    Data d(m);
+    for (int k = 0; k < 2000; ++k) {
+      if (k == 1000) f.settings().reduced_mode = true;  // operator switch, no new set-up
+      // a fast back-and-forth task: 40 cm swings
+      const double side = (k / 250) % 2 ? 0.2 : -0.2;
+      nom.targets[0] = {true, T0.translation() + Vec3(side, 0.0, 0.0), T0.linear(), Vec3::Zero(), Vec3::Zero()};
+      ASSERT_EQ(f.step(plant.q, plant.qd, nom, cmd), StepStatus::kOk);
+      plant.step(cmd);
+      forward_kinematics(m, d, plant.q.head(6));
+      forward_velocity(m, d, plant.qd.head(6));
+      const int tcp = m.require_frame("tcp");
+      const double v = point_velocity(m, d, m.frames()[static_cast<std::size_t>(tcp)].link, d.frame[static_cast<std::size_t>(tcp)].translation()).head<3>().norm();
+      Vec3 p = Vec3::Zero();
+      for (int j = 0; j < 6; ++j) p += m.compiled(j).mass * point_velocity(m, d, j, d.com[static_cast<std::size_t>(j)]).head<3>();
+      p += 0.45 * point_velocity(m, d, m.frames()[static_cast<std::size_t>(tcp)].link, d.frame[static_cast<std::size_t>(tcp)].translation()).head<3>();  // the held cup
+      if (k < 1000) vmax_normal = std::max(vmax_normal, v);
+      else if (k > 1100) vmax_reduced = std::max(vmax_reduced, v);  // after the switch has taken effect
+      pmax = std::max(pmax, p.norm());
+    }
+    std::printf("[%s] TCP speed max %.3f m/s (limit 0.15), after the reduced switch %.3f m/s (limit 0.05), momentum max %.2f kg·m/s (limit 0.6)\n",
+                level == FilterLevel::kTorque ? "torque" : "velocity", vmax_normal, vmax_reduced, pmax);
+    // the task asks for more (unlimited it reaches about 0.25 m/s and 2.6 kg·m/s), so the limits bind
+    EXPECT_GT(vmax_normal, 0.05);
+    EXPECT_GT(pmax, 0.3);
+    EXPECT_LE(vmax_normal, 0.15 + 1e-3);
+    EXPECT_LE(vmax_reduced, 0.05 + 1e-3);
+    EXPECT_LE(pmax, 0.6 + 1e-2);
+  }
+}
+
+}  // namespace
