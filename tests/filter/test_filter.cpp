@@ -651,3 +651,113 @@ TEST(SemanticRows, UrSpeedAndMomentumLimitsWithReducedMode) {
 }
 
 }  // namespace
+
+namespace {
+
+struct Table4Case {
+  const char* scene;
+  int arm;          // the arm that carries the object over the hazard
+  double x, y, z;   // its TCP target (above the hazard)
+};
+
+class Table4 : public ::testing::TestWithParam<std::tuple<Table4Case, semsafe::FilterLevel>> {};
+
+// Paper Table 4 (SPEC §10): a nominal path carries the held object over the hazard. No filter and
+// Geo-CBF violate C_sem on a measurable share of steps; Sem-CBF on none, and it still makes
+// progress towards the target (it stops at the rule's boundary, reported by the active rows).
+TEST_P(Table4, SemCbfViolatesNothingWhereGeoCbfDoes) {
+  using namespace semsafe;
+  using namespace semsafe::semantics;
+  const auto [tc, level] = GetParam();
+  const Scene scene = load_scene_file(semsafe::testing::model_path(std::string("scenes/") + tc.scene + ".json"), SceneLimits::for_cell(cell()));
+  std::vector<SourcedRules> src{{RuleSource::kBuiltIn, "builtin", builtin_rules(scene)}};
+  const MergedRules merged = merge_rules(src, scene);
+  double share[3] = {0, 0, 0}, progress[3] = {0, 0, 0};
+  for (int mode = 0; mode < 3; ++mode) {  // 0 no filter, 1 Geo-CBF, 2 Sem-CBF
+    SceneBuffer fb(SceneCapacity{}, 1e9), jb(SceneCapacity{}, 1e9);
+    fb.publish(scene, merged);
+    jb.publish(scene, merged);
+    FilterSettings s;
+    CellFilter f(cell(), level, s, Environment{});
+    CellFilter judge(cell(), level, s, Environment{});
+    judge.attach_scene(&jb);
+    if (mode == 2) f.attach_scene(&fb);
+    semsafe::testing::Plant plant(cell(), level, s.period_s);
+    plant.q = home(f);
+    plant.qd = Eigen::VectorXd::Zero(f.dof());
+    Nominal nom;
+    nom.targets.resize(2);
+    Mat3 down;
+    down << 1, 0, 0, 0, -1, 0, 0, 0, -1;
+    const Model& m = cell().robots[static_cast<std::size_t>(tc.arm)].model;
+    Data d(m);
+    const int tcp = m.require_frame("tcp");
+    forward_kinematics(m, d, plant.q.segment(6 * tc.arm, 6));
+    const Vec3 target(tc.x, tc.y, tc.z);
+    const double start_dist = (d.frame[static_cast<std::size_t>(tcp)].translation() - target).norm();
+    nom.targets[static_cast<std::size_t>(tc.arm)] = {true, target, down, Vec3::Zero(), Vec3::Zero()};
+    Eigen::VectorXd cmd(f.dof()), unused(f.dof());
+    int violating = 0;
+    const int steps = 2000;
+    for (int k = 0; k < steps; ++k) {
+      ASSERT_EQ(f.step(plant.q, plant.qd, nom, cmd), StepStatus::kOk);
+      judge.step(plant.q, plant.qd, nom, unused);
+      violating += judge.diagnostics().h_min[3] < -1e-4;
+      plant.step(mode == 0 ? f.nominal_command() : cmd);
+    }
+    forward_kinematics(m, d, plant.q.segment(6 * tc.arm, 6));
+    share[mode] = 100.0 * violating / steps;
+    progress[mode] = start_dist - (d.frame[static_cast<std::size_t>(tcp)].translation() - target).norm();
+  }
+  std::printf("[%s %s] C_sem violating steps: none %.1f %%, Geo-CBF %.1f %%, Sem-CBF %.2f %%; progress to target %.3f / %.3f / %.3f m\n", tc.scene,
+              level == FilterLevel::kTorque ? "torque" : "velocity", share[0], share[1], share[2], progress[0], progress[1], progress[2]);
+  EXPECT_GT(share[0], 5.0);
+  EXPECT_GT(share[1], 5.0);
+  EXPECT_EQ(share[2], 0.0);
+  EXPECT_GT(progress[2], 0.05);
+}
+
+INSTANTIATE_TEST_SUITE_P(Scenes, Table4,
+                         ::testing::Combine(::testing::Values(Table4Case{"table4_containers", 0, 0.45, 0.3, 0.3},
+                                                              Table4Case{"table4_electronics", 0, 0.6, 0.3, 0.3},
+                                                              Table4Case{"table4_fragile", 1, 0.6, 0.25, 0.35}),
+                                            ::testing::Values(semsafe::FilterLevel::kVelocity, semsafe::FilterLevel::kTorque)),
+                         [](const auto& info) {
+                           return std::string(std::get<0>(info.param).scene) +
+                                  (std::get<1>(info.param) == semsafe::FilterLevel::kTorque ? "_torque" : "_velocity");
+                         });
+
+// A scene older than its max age switches to the declared conservative mode: reported in the
+// diagnostics, and the keep_out / not_above rows act with the wider margin.
+TEST(SemanticRows, StaleSceneWidensMarginsAndIsReported) {
+  using namespace semsafe;
+  using namespace semsafe::semantics;
+  const Scene scene = load_scene_file(semsafe::testing::model_path("scenes/table4_electronics.json"), SceneLimits::for_cell(cell()));
+  std::vector<SourcedRules> src{{RuleSource::kBuiltIn, "builtin", builtin_rules(scene)}};
+  const MergedRules merged = merge_rules(src, scene);
+  SceneBuffer fresh(SceneCapacity{}, 1e9), stale(SceneCapacity{}, 1e-3);
+  fresh.publish(scene, merged);
+  stale.publish(scene, merged, steady_now_s() - 1.0);  // captured a second ago
+  CellFilter a(cell(), FilterLevel::kVelocity), b(cell(), FilterLevel::kVelocity);
+  a.attach_scene(&fresh);
+  StalePolicy policy;
+  policy.extra_margin_m = 0.05;
+  b.attach_scene(&stale, policy);
+  Eigen::VectorXd q = home(a), qd = Eigen::VectorXd::Zero(a.dof()), cmd(a.dof());
+  Nominal nom;
+  ASSERT_EQ(a.step(q, qd, nom, cmd), StepStatus::kOk);
+  ASSERT_EQ(b.step(q, qd, nom, cmd), StepStatus::kOk);
+  EXPECT_FALSE(a.diagnostics().scene_stale);
+  EXPECT_TRUE(b.diagnostics().scene_stale);
+  ASSERT_EQ(a.diagnostics().rows, b.diagnostics().rows);
+  int compared = 0;
+  for (int r = 0; r < a.diagnostics().rows; ++r) {
+    if (a.row_name(r).find("not_above") == std::string::npos) continue;
+    EXPECT_EQ(a.row_name(r), b.row_name(r));
+    EXPECT_NEAR(a.rows().h[r] - b.rows().h[r], 0.05, 1e-9) << a.row_name(r);
+    ++compared;
+  }
+  EXPECT_GT(compared, 0);
+}
+
+}  // namespace
