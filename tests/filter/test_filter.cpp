@@ -458,10 +458,10 @@ namespace {
 
 struct SemanticFixture {
   semsafe::semantics::SceneBuffer buffer{semsafe::semantics::SceneCapacity{}, 1e9};
-  SemanticFixture() {
+  explicit SemanticFixture(const std::string& scene_file = "scenes/table4_electronics.json") {
     using namespace semsafe::semantics;
     const semsafe::Cell& c = cell();
-    const Scene scene = load_scene_file(semsafe::testing::model_path("scenes/table4_electronics.json"), SceneLimits::for_cell(c));
+    const Scene scene = load_scene_file(semsafe::testing::model_path(scene_file), SceneLimits::for_cell(c));
     std::vector<SourcedRules> sources{{RuleSource::kBuiltIn, "builtin", builtin_rules(scene)}};
     const MergedRules merged = merge_rules(sources, scene);
     buffer.publish(scene, merged);
@@ -470,8 +470,11 @@ struct SemanticFixture {
 
 TEST(SemanticRows, PresentForTheSceneAndMatchFiniteDifferences) {
   using namespace semsafe;
-  SemanticFixture fx;
+  // electronics: not_above + keep_upright of held liquids; kitchen hazards: keep_out (hot, sharp)
+  // and speed_near (sharp) on the tools
+  for (const char* scene_file : {"scenes/table4_electronics.json", "scenes/kitchen_hazards.json"})
   for (FilterLevel level : {FilterLevel::kVelocity, FilterLevel::kTorque}) {
+    SemanticFixture fx(scene_file);
     FilterSettings s;
     for (auto& k : s.class_k) k = ClassK{0.0, 0.0, 0.0};
     s.sampled_data_correction = false;
@@ -529,13 +532,18 @@ TEST(SemanticRows, PresentForTheSceneAndMatchFiniteDifferences) {
         }
       }
     }
-    std::printf("[%s] C_sem rows: not_above %d, keep_upright %d, speed %d, other %d; %d checked, worst relative |row − FD| %.2e (%s)\n",
-                level == FilterLevel::kTorque ? "torque" : "velocity", kinds[0], kinds[1], kinds[2], kinds[3], checked, worst, worst_name.c_str());
-    EXPECT_GT(kinds[0], 0);
-    EXPECT_GT(kinds[1], 0);
+    std::printf("[%s %s] C_sem rows: not_above %d, keep_upright %d, speed %d, keep_out %d; %d checked, worst relative |row − FD| %.2e (%s)\n",
+                scene_file, level == FilterLevel::kTorque ? "torque" : "velocity", kinds[0], kinds[1], kinds[2], kinds[3], checked, worst, worst_name.c_str());
+    if (std::string(scene_file).find("electronics") != std::string::npos) {
+      EXPECT_GT(kinds[0], 0);
+      EXPECT_GT(kinds[1], 0);
+    } else {
+      EXPECT_GT(kinds[2], 0);
+      EXPECT_GT(kinds[3], 0);
+    }
     EXPECT_GT(checked, 50);
-    // not_above/keep_out use the point drift term (witness sliding omitted), keep_upright is exact
-    EXPECT_LT(worst, level == FilterLevel::kTorque ? 0.5 : 1e-6);
+    // with the exact drift term on every row (exact_drift_distance_m = ∞ above)
+    EXPECT_LT(worst, level == FilterLevel::kTorque ? 1e-3 : 1e-6);
   }
 }
 
