@@ -14,6 +14,7 @@ PKGS=(
   liborocos-kdl-dev                               # independent reference for dynamics tests + benchmarks
   libmujoco-dev                                   # independent plant + headless rendering (optional)
   python3 python3-numpy python3-matplotlib python3-cvxopt python3-pytest  # plots, QP cross-check, bindings
+  python3-pip python3-setuptools python3-venv     # offline pip install test of bindings/python
   abigail-tools                                   # abidiff ABI check
 )
 missing=()
