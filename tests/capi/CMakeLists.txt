@@ -16,13 +16,21 @@ set_tests_properties(test_capi_c PROPERTIES LABELS "capi" TIMEOUT 600)
 
 # The malloc interposer is linked into the executable so that it also counts what libsemsafe.so
 # allocates (its malloc calls resolve to the executable's definitions).
-add_executable(test_capi test_capi.cpp ${PROJECT_SOURCE_DIR}/tests/support/alloc_counter.cpp)
+# Under AddressSanitizer the interposer is left out (ASan owns malloc) and the allocation test skips.
+if(CMAKE_CXX_FLAGS MATCHES "sanitize=address")
+  add_executable(test_capi test_capi.cpp)
+  target_compile_definitions(test_capi PRIVATE SEMSAFE_NO_ALLOC_COUNTER)
+else()
+  add_executable(test_capi test_capi.cpp ${PROJECT_SOURCE_DIR}/tests/support/alloc_counter.cpp)
+endif()
 target_include_directories(test_capi PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
 target_compile_options(test_capi PRIVATE ${SEMSAFE_WARNING_FLAGS})
 target_compile_definitions(test_capi PRIVATE SEMSAFE_TEST_MODELS_DIR="${_models}")
 target_link_libraries(test_capi PRIVATE semsafe GTest::gtest GTest::gtest_main)
 add_test(NAME test_capi COMMAND test_capi --gtest_brief=1)
 set_tests_properties(test_capi PROPERTIES LABELS "capi" TIMEOUT 600)
+# sanitizer builds: known leaks of external libraries (tests/capi/lsan.supp); ignored otherwise
+set_tests_properties(test_capi test_capi_c PROPERTIES ENVIRONMENT "LSAN_OPTIONS=suppressions=${CMAKE_CURRENT_SOURCE_DIR}/lsan.supp")
 
 add_test(NAME capi_exports COMMAND ${CMAKE_COMMAND} -DLIB=$<TARGET_FILE:semsafe>
   -DHEADER=${PROJECT_SOURCE_DIR}/capi/semsafe.h -P ${CMAKE_CURRENT_SOURCE_DIR}/check_exports.cmake)

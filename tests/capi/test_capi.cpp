@@ -54,6 +54,9 @@ class Levels : public ::testing::TestWithParam<semsafe_filter_level_t> {};
 // for accepted and rejected steps (error messages are formatted into fixed buffers), diagnostics,
 // row names and the simulator calls.
 TEST_P(Levels, RealTimeCallsAllocateNothing) {
+#ifdef SEMSAFE_NO_ALLOC_COUNTER
+  GTEST_SKIP() << "built with AddressSanitizer: the malloc interposer is left out (it conflicts with ASan's allocator)";
+#else
   ASSERT_TRUE(semsafe::testing::interposer_active());
   Cell cell;
   semsafe_obstacle_t obs;
@@ -109,6 +112,7 @@ TEST_P(Levels, RealTimeCallsAllocateNothing) {
               names, 1e6 * d.compute_time_s);
   semsafe_sim_destroy(sim);
   semsafe_filter_destroy(f);
+#endif
 }
 
 // The velocity filter closed loop through the C API on the simulator's velocity interface: the

@@ -69,6 +69,7 @@ static void test_loading(const char* models) {
   CHECK_STATUS(semsafe_cell_from_model(m, 0.0, &c, err, sizeof err), SEMSAFE_OK);
   CHECK_STATUS(semsafe_cell_dof(c, &dof), SEMSAFE_OK);
   CHECK(dof == 6);
+  semsafe_cell_destroy(c);
   CHECK_STATUS(semsafe_cell_from_model(m, NAN, &c, err, sizeof err), SEMSAFE_ERR_NOT_FINITE);
   CHECK(c == NULL);
   semsafe_model_destroy(m);
