@@ -418,10 +418,12 @@ SEMSAFE_API semsafe_status_t semsafe_sim_events(const semsafe_sim_t* sim, size_t
 /* Experimental (not covered by the ABI promise; compiled only with SEMSAFE_EXPERIMENTAL)          */
 /* ============================================================================================== */
 #if defined(SEMSAFE_EXPERIMENTAL)
-/* TODO(issue 6, waits for src/semantics): the scene and rules API — a semsafe_scene_t handle with
- * JSON and plain-struct set-up, a lock-free "latest scene" hand-over to semsafe_filter_step, and
- * the C_sem rows — lands here once the C++ scene layer exists; nothing is declared yet so that no
- * symbol has to be withdrawn later. SEMSAFE_CAP_SCENE reports when it is available. */
+/* TODO(issue 6): the scene and rules API. The C++ side now exists (include/semsafe/scene.hpp,
+ * rules.hpp, scene_buffer.hpp; CellFilter::attach_scene, committed after this ABI was cut): wrap it
+ * as a semsafe_scene_buffer_t handle (create with capacities, publish a scene from JSON or from
+ * plain structs, wait-free latest-scene hand-over), semsafe_filter_attach_scene(), the stale
+ * policy, and the scene fields of the diagnostics (appended to semsafe_diagnostics_t). Nothing is
+ * declared yet so that no symbol has to be withdrawn later; SEMSAFE_CAP_SCENE will report it. */
 #endif
 
 #ifdef __cplusplus
