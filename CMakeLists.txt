@@ -95,7 +95,9 @@ add_library(semsafe::semsafe ALIAS semsafe)
 target_include_directories(semsafe PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/capi> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(semsafe PRIVATE semsafe_core)
-target_link_options(semsafe PRIVATE -Wl,--exclude-libs,ALL -Wl,--no-undefined)
+target_link_options(semsafe PRIVATE -Wl,--exclude-libs,ALL -Wl,--no-undefined
+  -Wl,--version-script=${CMAKE_CURRENT_SOURCE_DIR}/capi/semsafe.map)
+set_property(TARGET semsafe APPEND PROPERTY LINK_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/capi/semsafe.map)
 target_compile_options(semsafe PRIVATE ${SEMSAFE_WARNING_FLAGS})
 target_compile_definitions(semsafe PRIVATE SEMSAFE_BUILDING_LIBRARY)
 set_target_properties(semsafe PROPERTIES
