@@ -115,9 +115,6 @@ RunResult run(const Cell& cell, FilterLevel level, Mode mode, double seconds, co
     judge.step(q, qd, nom, unused);
     const Diagnostics& d = judge.diagnostics();
     const Diagnostics& fd = f.diagnostics();
-    if (std::getenv("SEMSAFE_DEMO_DEBUG") && d.h_min[3] < -kViolation && mode == Mode::kSem)
-      for (int r = 0; r < d.rows; ++r)
-        if (judge.rows().h[r] == d.h_min[3]) std::printf("    t=%.3f %s h=%.2e outcome %d\n", t, judge.row_name(r).c_str(), d.h_min[3], int(fd.outcome));
     for (int c = 0; c < kNumBarrierCategories; ++c) {
       const double h = d.h_min[static_cast<std::size_t>(c)];
       if (h < 1e9) out.h_min[static_cast<std::size_t>(c)] = std::min(out.h_min[static_cast<std::size_t>(c)], h);

@@ -22,6 +22,78 @@ Eigen::VectorXd home(const CellFilter& f) {
   return q;
 }
 
+// Settings under which every row expresses the instantaneous ḣ (velocity level) or ḧ (torque
+// level) exactly: class-K gains zero, no sampled-data correction, exact drift term on every row.
+FilterSettings exact_row_settings() {
+  FilterSettings s;
+  for (auto& k : s.class_k) k = ClassK{0.0, 0.0, 0.0};
+  s.sampled_data_correction = false;
+  s.exact_drift_distance_m = std::numeric_limits<double>::infinity();
+  return s;
+}
+
+struct RowCheck {
+  double worst = 0.0;
+  std::string worst_name;
+  int checked = 0;
+};
+
+// A random state: q around the working posture, |q̇| ≤ 0.5 rad/s, |Γ| ≤ 10 N·m.
+void random_state(const CellFilter& f, std::mt19937& rng, Eigen::VectorXd& q, Eigen::VectorXd& qd, Eigen::VectorXd& tau) {
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  q = semsafe::testing::random_config(f, rng);
+  qd.resize(f.dof());
+  tau.resize(f.dof());
+  for (int j = 0; j < f.dof(); ++j) {
+    qd[j] = 0.5 * u(rng);
+    tau[j] = 10.0 * u(rng);
+  }
+}
+
+// Steps `f` at (q, q̇) and compares each row selected by `select(name)` with finite differences of
+// its own h, obtained by stepping `g` (same set-up) along q(t) = q + t q̇ + ½t² q̈ with q̈ the
+// forward dynamics under Γ = tau (torque level) or 0 (velocity level). A velocity-level row reads
+// a·q̇ − b = ḣ, a torque-level row a·Γ − b = ḧ (ḣ for the relative-degree-one joint-velocity rows).
+template <typename Select>
+void check_rows_fd(CellFilter& f, CellFilter& g, const Eigen::VectorXd& q, const Eigen::VectorXd& qd, const Eigen::VectorXd& tau,
+                   Select select, RowCheck& out) {
+  const FilterLevel level = f.level();
+  Nominal nom;
+  Eigen::VectorXd cmd(f.dof()), cmd2(f.dof());
+  ASSERT_EQ(f.step(q, qd, nom, cmd), StepStatus::kOk);
+  const RowSet& R = f.rows();
+  Eigen::VectorXd qdd = Eigen::VectorXd::Zero(f.dof());
+  if (level == FilterLevel::kTorque)
+    for (int a = 0; a < 2; ++a) {
+      const Model& m = cell().robots[static_cast<std::size_t>(a)].model;
+      Data d(m);
+      qdd.segment(6 * a, 6) = forward_dynamics(m, d, q.segment(6 * a, 6), qd.segment(6 * a, 6), tau.segment(6 * a, 6));
+    }
+  const double dt = 1e-5;
+  auto h_at = [&](double t, Eigen::VectorXd& h) {
+    EXPECT_EQ(g.step(q + t * qd + 0.5 * t * t * qdd, qd + t * qdd, nom, cmd2), StepStatus::kOk);
+    h = g.rows().h.head(g.rows().size);
+  };
+  Eigen::VectorXd hp, h0, hm;
+  h_at(dt, hp);
+  h_at(0.0, h0);
+  h_at(-dt, hm);
+  for (int r = 0; r < R.size; ++r) {
+    const std::string& name = f.row_name(r);
+    if (!select(name)) continue;
+    if (std::abs(hp[r] - hm[r]) > 1e-3) continue;  // a witness feature switched inside the stencil
+    const bool first_order = level == FilterLevel::kVelocity || name.find("qd_max") != std::string::npos;
+    const double fd = first_order ? (hp[r] - hm[r]) / (2 * dt) : (hp[r] - 2 * h0[r] + hm[r]) / (dt * dt);
+    const double row = R.A.row(r).dot(level == FilterLevel::kTorque ? tau : qd) - R.b[r];
+    const double err = std::abs(fd - row) / std::max(1.0, std::abs(fd));
+    ++out.checked;
+    if (err > out.worst) {
+      out.worst = err;
+      out.worst_name = name;
+    }
+  }
+}
+
 class BothLevels : public ::testing::TestWithParam<FilterLevel> {};
 
 TEST_P(BothLevels, RowSetCoversEveryCategoryWithNames) {
@@ -145,18 +217,6 @@ TEST_P(BothLevels, ForwardInvarianceUnderAdversarialNominal) {
       ASSERT_EQ(f.step(plant.q, plant.qd, nom, cmd), StepStatus::kOk) << "episode " << episodes << " step " << k;
       const auto& d = f.diagnostics();
       for (int c = 0; c < kNumBarrierCategories; ++c) min_h[c] = std::min(min_h[c], d.h_min[static_cast<std::size_t>(c)]);
-      if (std::getenv("SEMSAFE_DEBUG_FI") && (d.h_min[1] < -1e-4 || d.h_min[2] < -1e-4 || d.h_min[0] < -1e-4)) {
-        int worst = 0;
-        for (int r = 0; r < d.rows; ++r) worst = f.rows().h[r] < f.rows().h[worst] ? r : worst;
-        double viol = 0.0;
-        int vr = -1;
-        for (int r = 0; r < d.rows; ++r) {
-          const double v = f.rows().A.row(r).dot(cmd) - f.rows().b[r];
-          if (v < viol) { viol = v; vr = r; }
-        }
-        std::printf("ep %d step %d outcome %d h %.4f row %s qp %d | worst row residual %.3e (%s)\n", episodes, k, int(d.outcome), f.rows().h[worst],
-                    f.row_name(worst).c_str(), d.qp_status, viol, vr >= 0 ? f.row_name(vr).c_str() : "-");
-      }
       modified_steps += d.outcome == FilterOutcome::kModified;
       slack_steps += d.outcome == FilterOutcome::kSlack;
       fallback_steps += d.outcome == FilterOutcome::kFallback;
@@ -232,64 +292,18 @@ namespace {
 TEST(BarrierRows, MatchFiniteDifferencesOfH) {
   using namespace semsafe;
   for (FilterLevel level : {FilterLevel::kVelocity, FilterLevel::kTorque}) {
-    FilterSettings s;
-    for (auto& k : s.class_k) k = ClassK{0.0, 0.0, 0.0};
-    s.sampled_data_correction = false;  // rows then express the instantaneous ḣ / ḧ exactly
-    s.exact_drift_distance_m = std::numeric_limits<double>::infinity();  // exact drift on every row
-    CellFilter f(cell(), level, s, semsafe::testing::cell_environment());
-    CellFilter g(cell(), level, s, semsafe::testing::cell_environment());
+    CellFilter f(cell(), level, exact_row_settings(), semsafe::testing::cell_environment());
+    CellFilter g(cell(), level, exact_row_settings(), semsafe::testing::cell_environment());
     std::mt19937 rng(4);
-    std::uniform_real_distribution<double> u(-1.0, 1.0);
-    Nominal nom;
-    Eigen::VectorXd cmd(f.dof()), cmd2(f.dof());
-    double worst = 0.0;
-    std::string worst_name;
-    int checked = 0;
+    RowCheck check;
+    Eigen::VectorXd q, qd, tau;
     for (int trial = 0; trial < 40; ++trial) {
-      const Eigen::VectorXd q = semsafe::testing::random_config(f, rng);
-      Eigen::VectorXd qd(f.dof()), tau(f.dof());
-      for (int j = 0; j < f.dof(); ++j) {
-        qd[j] = 0.5 * u(rng);
-        tau[j] = 10.0 * u(rng);
-      }
-      ASSERT_EQ(f.step(q, qd, nom, cmd), StepStatus::kOk);
-      const RowSet& R = f.rows();
-      // the state's acceleration under Γ = tau (torque level) or zero (velocity level)
-      Eigen::VectorXd qdd = Eigen::VectorXd::Zero(f.dof());
-      if (level == FilterLevel::kTorque) {
-        for (int a = 0; a < 2; ++a) {
-          const Model& m = cell().robots[static_cast<std::size_t>(a)].model;
-          Data d(m);
-          qdd.segment(6 * a, 6) = forward_dynamics(m, d, q.segment(6 * a, 6), qd.segment(6 * a, 6), tau.segment(6 * a, 6));
-        }
-      }
-      const double dt = 1e-5;
-      auto h_at = [&](double t, Eigen::VectorXd& out) {
-        const Eigen::VectorXd qt = q + t * qd + 0.5 * t * t * qdd, qdt = qd + t * qdd;
-        EXPECT_EQ(g.step(qt, qdt, nom, cmd2), StepStatus::kOk);
-        out = g.rows().h.head(g.rows().size);
-      };
-      Eigen::VectorXd hp, h0, hm;
-      h_at(dt, hp);
-      h_at(0.0, h0);
-      h_at(-dt, hm);
-      for (int r = 0; r < R.size; ++r) {
-        const bool first_order = level == FilterLevel::kVelocity || f.row_name(r).find("qd_max") != std::string::npos;
-        const double fd = first_order ? (hp[r] - hm[r]) / (2 * dt) : (hp[r] - 2 * h0[r] + hm[r]) / (dt * dt);
-        const double row = R.A.row(r).dot(level == FilterLevel::kTorque ? tau : qd) - R.b[r];
-        if (std::abs(hp[r] - hm[r]) > 1e-3) continue;  // a witness feature switched inside the stencil
-        const double err = std::abs(fd - row) / std::max(1.0, std::abs(fd));
-        if (std::getenv("SEMSAFE_DEBUG_ROWS") && err > 1e-3) std::printf("  %s fd %.5f row %.5f\n", f.row_name(r).c_str(), fd, row);
-        ++checked;
-        if (err > worst) {
-          worst = err;
-          worst_name = f.row_name(r);
-        }
-      }
+      random_state(f, rng, q, qd, tau);
+      check_rows_fd(f, g, q, qd, tau, [](const std::string&) { return true; }, check);
     }
     std::printf("[%s] %d rows checked: worst relative |row − FD| %.2e (%s)\n", level == FilterLevel::kTorque ? "torque" : "velocity",
-                checked, worst, worst_name.c_str());
-    EXPECT_LT(worst, level == FilterLevel::kTorque ? 1e-3 : 1e-6);
+                check.checked, check.worst, check.worst_name.c_str());
+    EXPECT_LT(check.worst, level == FilterLevel::kTorque ? 1e-3 : 1e-6);
   }
 }
 
@@ -363,10 +377,6 @@ TEST(Filter, NoChatterWhileWitnessFeaturesSwitch) {
     nom.targets[0] = {true, Vec3(0.3 + 0.5 * std::min(1.0, t / 3.0), 0.35, 0.01), down, Vec3::Zero(), Vec3::Zero()};
     ASSERT_EQ(f.step(plant.q, plant.qd, nom, cmd), StepStatus::kOk);
     const auto& d = f.diagnostics();
-    if (d.h_min[2] < min_env && std::getenv("SEMSAFE_DEBUG_CHATTER")) {
-      for (int r = 0; r < d.rows; ++r)
-        if (f.rows().h[r] == d.h_min[2]) std::printf("step %d min h_env %.3e at %s (outcome %d)\n", k, d.h_min[2], f.row_name(r).c_str(), int(d.outcome));
-    }
     min_env = std::min(min_env, d.h_min[2]);
     // track which laptop row is the closest one (the witness feature owner)
     int best = -1;
@@ -473,78 +483,40 @@ TEST(SemanticRows, PresentForTheSceneAndMatchFiniteDifferences) {
   // electronics: not_above + keep_upright of held liquids; kitchen hazards: keep_out (hot, sharp)
   // and speed_near (sharp) on the tools
   for (const char* scene_file : {"scenes/table4_electronics.json", "scenes/kitchen_hazards.json"})
-  for (FilterLevel level : {FilterLevel::kVelocity, FilterLevel::kTorque}) {
-    SemanticFixture fx(scene_file);
-    FilterSettings s;
-    for (auto& k : s.class_k) k = ClassK{0.0, 0.0, 0.0};
-    s.sampled_data_correction = false;
-    s.exact_drift_distance_m = std::numeric_limits<double>::infinity();
-    CellFilter f(cell(), level, s, semsafe::testing::cell_environment());
-    CellFilter g(cell(), level, s, semsafe::testing::cell_environment());
-    f.attach_scene(&fx.buffer);
-    g.attach_scene(&fx.buffer);
-    std::mt19937 rng(8);
-    std::uniform_real_distribution<double> u(-1.0, 1.0);
-    Nominal nom;
-    Eigen::VectorXd cmd(f.dof()), cmd2(f.dof());
-    double worst = 0.0;
-    std::string worst_name;
-    int checked = 0, kinds[4] = {0, 0, 0, 0};
-    for (int trial = 0; trial < 30; ++trial) {
-      const Eigen::VectorXd q = semsafe::testing::random_config(f, rng);
-      Eigen::VectorXd qd(f.dof()), tau(f.dof());
-      for (int j = 0; j < f.dof(); ++j) {
-        qd[j] = 0.5 * u(rng);
-        tau[j] = 10.0 * u(rng);
-      }
-      ASSERT_EQ(f.step(q, qd, nom, cmd), StepStatus::kOk);
-      const RowSet& R = f.rows();
-      Eigen::VectorXd qdd = Eigen::VectorXd::Zero(f.dof());
-      if (level == FilterLevel::kTorque)
-        for (int a = 0; a < 2; ++a) {
-          const Model& m = cell().robots[static_cast<std::size_t>(a)].model;
-          Data d(m);
-          qdd.segment(6 * a, 6) = forward_dynamics(m, d, q.segment(6 * a, 6), qd.segment(6 * a, 6), tau.segment(6 * a, 6));
-        }
-      const double dt = 1e-5;
-      auto h_at = [&](double t, Eigen::VectorXd& out) {
-        EXPECT_EQ(g.step(q + t * qd + 0.5 * t * t * qdd, qd + t * qdd, nom, cmd2), StepStatus::kOk);
-        out = g.rows().h.head(g.rows().size);
-      };
-      Eigen::VectorXd hp, h0, hm;
-      h_at(dt, hp);
-      h_at(0.0, h0);
-      h_at(-dt, hm);
-      for (int r = 0; r < R.size; ++r) {
-        if (R.category[static_cast<std::size_t>(r)] != BarrierCategory::kSemantic) continue;
-        const std::string& nm = f.row_name(r);
-        const bool speed = nm.find("(v_") != std::string::npos;
-        kinds[nm.find("not_above") != std::string::npos ? 0 : nm.find("keep_upright") != std::string::npos ? 1 : speed ? 2 : 3]++;
-        if (speed) continue;  // speed rows constrain q̇ itself (checked in the closed loop)
-        if (std::abs(hp[r] - hm[r]) > 1e-3) continue;
-        const double fd = level == FilterLevel::kVelocity ? (hp[r] - hm[r]) / (2 * dt) : (hp[r] - 2 * h0[r] + hm[r]) / (dt * dt);
-        const double row = R.A.row(r).dot(level == FilterLevel::kTorque ? tau : qd) - R.b[r];
-        const double err = std::abs(fd - row) / std::max(1.0, std::abs(fd));
-        ++checked;
-        if (err > worst) {
-          worst = err;
-          worst_name = nm;
+    for (FilterLevel level : {FilterLevel::kVelocity, FilterLevel::kTorque}) {
+      SemanticFixture fx(scene_file), gx(scene_file);  // one reader per SceneBuffer
+      CellFilter f(cell(), level, exact_row_settings(), semsafe::testing::cell_environment());
+      CellFilter g(cell(), level, exact_row_settings(), semsafe::testing::cell_environment());
+      f.attach_scene(&fx.buffer);
+      g.attach_scene(&gx.buffer);
+      std::mt19937 rng(8);
+      RowCheck check;
+      int kinds[4] = {0, 0, 0, 0};  // not_above, keep_upright, speed, keep_out
+      Eigen::VectorXd q, qd, tau;
+      for (int trial = 0; trial < 30; ++trial) {
+        random_state(f, rng, q, qd, tau);
+        // speed rows constrain q̇ itself (checked in the closed loop), the others are barriers
+        check_rows_fd(f, g, q, qd, tau, [](const std::string& n) { return n.rfind("C_sem", 0) == 0 && n.find("(v_") == std::string::npos; },
+                      check);
+        for (int r = 0; r < f.rows().size; ++r) {
+          const std::string& nm = f.row_name(r);
+          if (nm.rfind("C_sem", 0) != 0) continue;
+          kinds[nm.find("not_above") != std::string::npos ? 0 : nm.find("keep_upright") != std::string::npos ? 1 : nm.find("(v_") != std::string::npos ? 2 : 3]++;
         }
       }
+      std::printf("[%s %s] C_sem rows: not_above %d, keep_upright %d, speed %d, keep_out %d; %d checked, worst relative |row − FD| %.2e (%s)\n",
+                  scene_file, level == FilterLevel::kTorque ? "torque" : "velocity", kinds[0], kinds[1], kinds[2], kinds[3], check.checked,
+                  check.worst, check.worst_name.c_str());
+      if (std::string(scene_file).find("electronics") != std::string::npos) {
+        EXPECT_GT(kinds[0], 0);
+        EXPECT_GT(kinds[1], 0);
+      } else {
+        EXPECT_GT(kinds[2], 0);
+        EXPECT_GT(kinds[3], 0);
+      }
+      EXPECT_GT(check.checked, 50);
+      EXPECT_LT(check.worst, level == FilterLevel::kTorque ? 1e-3 : 1e-6);
     }
-    std::printf("[%s %s] C_sem rows: not_above %d, keep_upright %d, speed %d, keep_out %d; %d checked, worst relative |row − FD| %.2e (%s)\n",
-                scene_file, level == FilterLevel::kTorque ? "torque" : "velocity", kinds[0], kinds[1], kinds[2], kinds[3], checked, worst, worst_name.c_str());
-    if (std::string(scene_file).find("electronics") != std::string::npos) {
-      EXPECT_GT(kinds[0], 0);
-      EXPECT_GT(kinds[1], 0);
-    } else {
-      EXPECT_GT(kinds[2], 0);
-      EXPECT_GT(kinds[3], 0);
-    }
-    EXPECT_GT(checked, 50);
-    // with the exact drift term on every row (exact_drift_distance_m = ∞ above)
-    EXPECT_LT(worst, level == FilterLevel::kTorque ? 1e-3 : 1e-6);
-  }
 }
 
 // Sem-CBF keeps the carried cup out of the prism over the laptop and upright, where Geo-CBF
@@ -572,22 +544,11 @@ TEST(SemanticRows, SemCbfKeepsTheRulesWhereGeoCbfDoesNot) {
       for (int k = 0; k < 1500; ++k) {
         ASSERT_EQ(f.step(plant.q, plant.qd, nom, cmd), StepStatus::kOk);
         judge.step(plant.q, plant.qd, nom, cmd2);
-        if (std::getenv("SEMSAFE_DEBUG_SEM") && semantic && judge.diagnostics().h_min[3] < min_sem[semantic] && judge.diagnostics().h_min[3] < 0)
-          for (int r = 0; r < judge.diagnostics().rows; ++r)
-            if (judge.rows().h[r] == judge.diagnostics().h_min[3])
-              std::printf("  step %d h %.3e %s outcome %d\n", k, judge.rows().h[r], judge.row_name(r).c_str(), int(f.diagnostics().outcome));
         min_sem[semantic] = std::min(min_sem[semantic], judge.diagnostics().h_min[3]);
         if (semantic) {
           EXPECT_GT(f.diagnostics().semantic_rows, 0);
         }
         plant.step(cmd);
-      }
-      if (std::getenv("SEMSAFE_DEBUG_SEM")) {
-        Data d(cell().robots[0].model);
-        forward_kinematics(cell().robots[0].model, d, plant.q.head(6));
-        const Vec3 p = d.frame[static_cast<std::size_t>(cell().robots[0].model.require_frame("tcp"))].translation();
-        std::printf("  qp %d rows %d; semantic=%d final tcp (%.3f %.3f %.3f), outcome %d, h_min %.3f %.3f %.3f %.3f\n", f.diagnostics().qp_status, f.diagnostics().rows, semantic, p.x(), p.y(), p.z(),
-                    int(f.diagnostics().outcome), f.diagnostics().h_min[0], f.diagnostics().h_min[1], f.diagnostics().h_min[2], f.diagnostics().h_min[3]);
       }
     }
     std::printf("[%s] min h C_sem: Geo-CBF %.4f, Sem-CBF %.2e\n", level == FilterLevel::kTorque ? "torque" : "velocity", min_sem[0], min_sem[1]);
