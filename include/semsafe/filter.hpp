@@ -8,7 +8,8 @@
 //                               torque bounds, objective in the acceleration metric.
 //
 // Both solve for the correction δ = u − u_nom (so that with no active row the output equals the
-// nominal command exactly), first with every barrier row hard; when that QP is infeasible, again
+// nominal command exactly), first with every barrier row hard; when that QP is infeasible (at
+// velocity level, first without the per-period acceleration bounds, keeping the rows hard), again
 // with the barrier rows soft (eq 19, linear penalty ρ); when that fails too, a defined fallback:
 // braking (torque: maximal deceleration within the torque limits; velocity: decelerate to zero
 // within the acceleration limits). The outcome is always reported in Diagnostics.
@@ -134,6 +135,7 @@ struct Diagnostics {
   std::uint64_t scene_sequence = 0; // sequence number of the scene used (0 = none)
   int semantic_rows = 0;            // C_sem rows this step
   bool reduced_mode = false;        // some arm ran under the reduced limit set this step
+  bool acceleration_relaxed = false;  // velocity level: the acceleration bounds were dropped to keep every barrier row hard
 };
 
 // One collision body of the cell: a capsule (or sphere) fixed to an arm's link.

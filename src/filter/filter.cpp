@@ -75,6 +75,7 @@ struct CellFilter::Impl {
   Eigen::VectorXd grad;      // n, scratch row ∂h/∂q
   Eigen::MatrixXd P;         // n×n
   Eigen::VectorXd qvec, lb, ub, l, u, u_nom, last_safe, dq_bias;
+  Eigen::VectorXd lb_vel, ub_vel;  // velocity level: bounds without the acceleration limits
   qp::DenseQpSolver hard, soft;
   qp::Result result;
   Eigen::VectorXd soft_rho;
@@ -130,6 +131,7 @@ struct CellFilter::Impl {
     P = Eigen::MatrixXd::Zero(n, n);
     qvec = Eigen::VectorXd::Zero(n);
     lb = ub = u_nom = last_safe = Eigen::VectorXd::Zero(n);
+    lb_vel = ub_vel = Eigen::VectorXd::Zero(n);
     dq_bias = Eigen::VectorXd::Zero(n);
     qbuf = qdbuf = Eigen::VectorXd::Zero(n);
     build_self_pairs();
@@ -955,6 +957,9 @@ struct CellFilter::Impl {
             lo = std::max(lo, -gamma * (q[c] - lim.position_min));  // eq 15 on q − q_min, as a bound
             hi = std::min(hi, gamma * (lim.position_max - q[c]));
           }
+          if (lo > hi) lo = hi = 0.5 * (lo + hi);
+          lb_vel[c] = lo;  // eq 29 and the position limits only: the fallback bounds below
+          ub_vel[c] = hi;
           const double dv = lim.acceleration_max * s.period_s;
           const double alo = std::max(lo, qd[c] - dv), ahi = std::min(hi, qd[c] + dv);
           if (alo <= ahi) {
@@ -968,6 +973,11 @@ struct CellFilter::Impl {
       }
     lb -= u_nom;
     ub -= u_nom;
+    if (level == FilterLevel::kVelocity) {
+      lb_vel -= u_nom;
+      ub_vel -= u_nom;
+    }
+    diag.acceleration_relaxed = false;
     const int m = rows.size;
     l.head(m).noalias() = rows.A.topRows(m) * u_nom;
     l.head(m) = rows.b.head(m) - l.head(m);
@@ -978,11 +988,22 @@ struct CellFilter::Impl {
                               : hard.solve(hard_problem, result);
     diag.qp_iterations = result.iterations;
     diag.outcome = FilterOutcome::kModified;
+    if (st == qp::Status::kInfeasible && level == FilterLevel::kVelocity) {
+      // The barrier rows cannot be met within one period's acceleration bounds: drop those
+      // (an actuator capability, not a safety constraint; eq 29 has only the velocity bounds)
+      // before relaxing any barrier row.
+      const qp::ProblemView relaxed(P, qvec, rows.A.topRows(m), l.head(m), u.head(m), lb_vel, ub_vel);
+      st = hard.solve(relaxed, result);
+      diag.qp_iterations += result.iterations;
+      diag.acceleration_relaxed = st == qp::Status::kSolved;
+    }
     if (st == qp::Status::kInfeasible) {
       // eq 19 on the rows that can be in conflict: those the nominal violates or that are close
       // to their boundary. Far rows stay hard, which keeps the augmented QP small.
       for (int r = 0; r < m; ++r) soft_rho[r] = (l[r] > -1e-9 || rows.h[r] < s.soft_activation) ? s.soft_rho : 0.0;
-      const qp::ProblemView soft_problem(P, qvec, rows.A.topRows(m), l.head(m), u.head(m), lb, ub, soft_rho.head(m));
+      const bool vel = level == FilterLevel::kVelocity;
+      const qp::ProblemView soft_problem(P, qvec, rows.A.topRows(m), l.head(m), u.head(m), vel ? lb_vel : lb, vel ? ub_vel : ub,
+                                         soft_rho.head(m));
       st = soft.solve(soft_problem, result);
       diag.qp_iterations += result.iterations;
       if (st == qp::Status::kInfeasible) {  // the conflict involves far rows too: all rows soft
