@@ -81,7 +81,7 @@ RunResult run(const Cell& cell, FilterLevel level, Mode mode, double seconds, co
   ss.hard_stops = false;
   sim::CellSimulator plant(cell, ss);
   const int n = f.dof();
-  Eigen::VectorXd q(n), qd = Eigen::VectorXd::Zero(n), cmd(n);
+  Eigen::VectorXd q(n), qd = Eigen::VectorXd::Zero(n), cmd(n), judge_cmd(n);  // judge_cmd: discarded
   q << 0.0, -1.6, 1.6, -1.6, -1.6, 0.0, 0.0, -1.6, 1.6, -1.6, -1.6, 0.0;
   for (int a = 0; a < 2; ++a) {
     plant.set_state(a, q.segment(6 * a, 6), qd.segment(6 * a, 6));
@@ -111,8 +111,7 @@ RunResult run(const Cell& cell, FilterLevel level, Mode mode, double seconds, co
     const StepStatus st = f.step(q, qd, nom, cmd);
     out.step_us.push_back(std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count());
     if (st != StepStatus::kOk) break;
-    Eigen::VectorXd unused(n);
-    judge.step(q, qd, nom, unused);
+    judge.step(q, qd, nom, judge_cmd);
     const Diagnostics& d = judge.diagnostics();
     const Diagnostics& fd = f.diagnostics();
     for (int c = 0; c < kNumBarrierCategories; ++c) {

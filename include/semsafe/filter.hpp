@@ -91,7 +91,6 @@ struct FilterSettings {
   // UR-style reduced mode switch (operator or safety input): when true every arm uses the scene's
   // reduced limit set. May be changed between steps (settings()), no new set-up needed.
   bool reduced_mode = false;
-  double stale_input_s = 0.0;              // unused here; semantic staleness lives in the scene layer
 };
 
 // Nominal input for one step.

@@ -74,7 +74,7 @@ struct CellFilter::Impl {
   RowSet rows;
   Eigen::VectorXd grad;      // n, scratch row ∂h/∂q
   Eigen::MatrixXd P;         // n×n
-  Eigen::VectorXd qvec, lb, ub, l, u, u_nom, last_safe, dq_bias;
+  Eigen::VectorXd qvec, lb, ub, l, u, u_nom, last_safe;
   Eigen::VectorXd lb_vel, ub_vel;  // velocity level: bounds without the acceleration limits
   qp::DenseQpSolver hard, soft;
   qp::Result result;
@@ -132,7 +132,6 @@ struct CellFilter::Impl {
     qvec = Eigen::VectorXd::Zero(n);
     lb = ub = u_nom = last_safe = Eigen::VectorXd::Zero(n);
     lb_vel = ub_vel = Eigen::VectorXd::Zero(n);
-    dq_bias = Eigen::VectorXd::Zero(n);
     qbuf = qdbuf = Eigen::VectorXd::Zero(n);
     build_self_pairs();
     set_environment(std::move(e));
@@ -299,7 +298,7 @@ struct CellFilter::Impl {
     }
   }
 
-  double A_radius(int body) const noexcept { return bodies[static_cast<std::size_t>(body)].shape.radius; }
+  double body_radius(int body) const noexcept { return bodies[static_cast<std::size_t>(body)].shape.radius; }
 
   // Collision bodies in world coordinates from each arm's current (ahead = false) or
   // drift-shifted (ahead = true) kinematics.
@@ -372,7 +371,7 @@ struct CellFilter::Impl {
           const ArmWork &aa = arms[static_cast<std::size_t>(A.arm)], &ab = arms[static_cast<std::size_t>(B.arm)];
           // Witnesses on the capsule axes (material points of the links): the same first-order
           // rate as the surface witnesses, and an exact second-order term for spheres/planes.
-          const Vec3 pb = r.point_b + A_radius(sp.body_b) * r.normal, pa = r.point_a - A_radius(sp.body_a) * r.normal;
+          const Vec3 pb = r.point_b + body_radius(sp.body_b) * r.normal, pa = r.point_a - body_radius(sp.body_a) * r.normal;
           add_point_gradient(ab, B.link, pb, r.normal, 1.0, grad);
           add_point_gradient(aa, A.link, pa, r.normal, -1.0, grad);
           if (level == FilterLevel::kTorque) {
@@ -385,7 +384,7 @@ struct CellFilter::Impl {
                 ? geometry::distance(world_eps[static_cast<std::size_t>(sp.body_a)], world_eps[static_cast<std::size_t>(sp.body_b)])
                 : geometry::DistanceResult{0.0, {}, {}, Vec3::UnitZ(), geometry::QueryStatus::kInvalidShape, 0};
             if (re.ok() && (re.point_a - r.point_a).norm() < 1e-4 && (re.point_b - r.point_b).norm() < 1e-4) {
-              const Vec3 pbe = re.point_b + A_radius(sp.body_b) * re.normal, pae = re.point_a - A_radius(sp.body_a) * re.normal;
+              const Vec3 pbe = re.point_b + body_radius(sp.body_b) * re.normal, pae = re.point_a - body_radius(sp.body_a) * re.normal;
               const double hdot_eps = re.normal.dot(point_velocity(*ab.model, *ab.ahead, B.link, pbe).head<3>() -
                                                     point_velocity(*aa.model, *aa.ahead, A.link, pae).head<3>());
               bias = (hdot_eps - grad.dot(qd)) / kDriftEps;
@@ -425,7 +424,7 @@ struct CellFilter::Impl {
           }
           h = r.distance - s.margin_env_m;
           const ArmWork& ab = arms[static_cast<std::size_t>(B.arm)];
-          const Vec3 pb = r.point_b + A_radius(sp.body_b) * r.normal;
+          const Vec3 pb = r.point_b + body_radius(sp.body_b) * r.normal;
           add_point_gradient(ab, B.link, pb, r.normal, 1.0, grad);
           extra = -r.normal.dot(v_obs);  // the obstacle's own motion: ḣ gains −nᵀ v_obs
           if (level == FilterLevel::kTorque) {
@@ -443,7 +442,7 @@ struct CellFilter::Impl {
                 re = geometry::distance(moved, ce);
               }
               if (re.ok() && (re.point_a - r.point_a).norm() < 1e-4 && (re.point_b - r.point_b).norm() < 1e-4) {
-                const Vec3 pbe = re.point_b + A_radius(sp.body_b) * re.normal;
+                const Vec3 pbe = re.point_b + body_radius(sp.body_b) * re.normal;
                 const double hdot_eps = re.normal.dot(point_velocity(*ab.model, *ab.ahead, B.link, pbe).head<3>() - v_obs);
                 bias = (hdot_eps - (grad.dot(qd) + extra)) / kDriftEps;
               }

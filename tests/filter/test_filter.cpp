@@ -730,3 +730,27 @@ TEST(SemanticRows, StaleSceneWidensMarginsAndIsReported) {
 }
 
 }  // namespace
+
+namespace {
+
+// The C_sem path (scene acquire, held-object transforms, row names, UR limits) allocates nothing
+// in step either.
+TEST(SemanticRows, StepWithSceneAllocatesNothing) {
+  using namespace semsafe;
+  ASSERT_TRUE(semsafe::testing::interposer_active());
+  for (const char* scene_file : {"scenes/table4_electronics.json", "scenes/kitchen_hazards.json"})
+    for (FilterLevel level : {FilterLevel::kVelocity, FilterLevel::kTorque}) {
+      SemanticFixture fx(scene_file);
+      CellFilter f(cell(), level, {}, semsafe::testing::cell_environment());
+      f.attach_scene(&fx.buffer);
+      Eigen::VectorXd q = home(f), qd = Eigen::VectorXd::Constant(f.dof(), 0.1), cmd(f.dof());
+      Nominal nom;
+      f.step(q, qd, nom, cmd);
+      ASSERT_GT(f.diagnostics().semantic_rows, 0);
+      semsafe::testing::AllocationScope scope;
+      for (int k = 0; k < 20; ++k) f.step(q, qd, nom, cmd);
+      EXPECT_EQ(scope.allocations(), 0u) << scene_file;
+    }
+}
+
+}  // namespace
