@@ -41,7 +41,7 @@ int usage() {
       "           runs the pipeline on a recorded frame directory\n"
       "  features --count N [--seed K] --out FILE.csv   (training data for train_classifier.py)\n"
       "  eval     [--clutter N] [--seed K] [--frames F]  prints the ground-truth evaluation table\n"
-      "  stream   (--scene S.json | --clutter N) --out scene.json [--hz 5] [--frames F] [--rules R.json]\n"
+      "  stream   (--scene S.json | --clutter N) --out scene.json [--hz 5] [--frames F (0: until stopped)] [--rules R.json]\n"
       "           renders, perceives, tracks and rewrites scene.json atomically at ~hz\n"
       "common: --cell CELL.json (default: shipped dual_ur), --classifier FILE.json\n";
   return 2;
@@ -267,6 +267,7 @@ int cmd_stream(const Args& a, const Cell& cell, const Classifier& clf) {
   const std::string out = a.get("out");
   if (out.empty()) return usage();
   const double hz = std::stod(a.get("hz", "5"));
+  if (!(hz > 0 && hz <= 100)) throw Error(ErrorCode::kInvalidArgument, "stream: --hz must be in (0, 100]");
   const int frames = std::stoi(a.get("frames", "25"));
   const std::uint64_t seed = std::stoull(a.get("seed", "1"));
   const auto q = default_joint_states();
@@ -283,7 +284,7 @@ int cmd_stream(const Args& a, const Cell& cell, const Classifier& clf) {
   Tracker tracker;
   NoiseParams np;
   const auto start = std::chrono::steady_clock::now();
-  for (int fr = 0; fr < frames; ++fr) {
+  for (int fr = 0; frames <= 0 || fr < frames; ++fr) {  // --frames 0: until stopped (SIGTERM)
     const auto due = start + std::chrono::duration<double>(fr / hz);
     std::this_thread::sleep_until(due);
     const double t = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();

@@ -40,3 +40,16 @@ target_compile_definitions(dds_netns_test PRIVATE
   SEMSAFE_DDS_TEST_LOG_DIR="${_dds_logs}")
 add_dependencies(dds_netns_test semsafe-semantic-node semsafe-control-node)
 set_tests_properties(dds_netns_test PROPERTIES TIMEOUT 60)
+
+# The semantic node watching live scene files, and the chain perception → semantic → control
+# node (needs perception/ for semsafe-perceive).
+if(TARGET semsafe-perceive)
+  semsafe_add_test(dds_watch_test SOURCES dds_watch_test.cpp LIBS semsafe_dds nlohmann_json::nlohmann_json LABELS dds)
+  target_compile_definitions(dds_watch_test PRIVATE
+    SEMSAFE_SEMANTIC_NODE="$<TARGET_FILE:semsafe-semantic-node>"
+    SEMSAFE_CONTROL_NODE="$<TARGET_FILE:semsafe-control-node>"
+    SEMSAFE_PERCEIVE="$<TARGET_FILE:semsafe-perceive>"
+    SEMSAFE_DDS_TEST_LOG_DIR="${_dds_logs}")
+  add_dependencies(dds_watch_test semsafe-semantic-node semsafe-control-node semsafe-perceive)
+  set_tests_properties(dds_watch_test PROPERTIES TIMEOUT 120)
+endif()
