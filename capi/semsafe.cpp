@@ -59,7 +59,8 @@ constexpr uint32_t kEnvironmentV1 = sizeof(semsafe_environment_t);
 constexpr uint32_t kNominalV1 = sizeof(semsafe_nominal_t);
 constexpr uint32_t kDiagnosticsV1 = offsetof(semsafe_diagnostics_t, scene_attached);
 constexpr uint32_t kSceneSettingsV1 = sizeof(semsafe_scene_settings_t);
-constexpr uint32_t kSceneDescV1 = sizeof(semsafe_scene_desc_t);
+constexpr uint32_t kSceneDescV1 = offsetof(semsafe_scene_desc_t, safety_limits);
+constexpr uint32_t kSafetyLimitsV1 = sizeof(semsafe_safety_limits_t);
 constexpr uint32_t kStalePolicyV1 = sizeof(semsafe_stale_policy_t);
 static_assert(kFilterSettingsV1 == 256, "the first released semsafe_filter_settings_t layout is 256 bytes");
 static_assert(kDiagnosticsV1 == 112, "the first released semsafe_diagnostics_t layout is 112 bytes");
@@ -889,6 +890,7 @@ semsafe_status_t semsafe_filter_get_diagnostics(const semsafe_filter_t* f_, sems
   full.semantic_rows = f->steps > 0 ? d.semantic_rows : 0;
   full.reduced_mode = f->steps > 0 && d.reduced_mode ? 1 : 0;
   full.acceleration_relaxed = f->steps > 0 && d.acceleration_relaxed ? 1 : 0;
+  full.semantic_rows_dropped = f->steps > 0 ? d.semantic_rows_dropped : 0;
   // only the fields the caller's layout has are written (an older, shorter struct stays intact)
   std::memcpy(out, &full, std::min<std::size_t>(size, sizeof full));
   out->struct_size = size;
@@ -1108,6 +1110,58 @@ void check_pose(const double* position, const double* rotation, const std::strin
 
 bool in_range(double v, double lo, double hi, bool lo_open) { return (lo_open ? v > lo : v >= lo) && v <= hi; }
 
+sem::LimitSet limit_set_from_struct(const semsafe_limit_set_t& in, const std::string& where) {
+  struct Field {
+    const char* name;
+    double value, hi;
+    double sem::LimitSet::*member;
+  };
+  const Field fields[] = {{"tcp_speed_mps", in.tcp_speed_mps, 10.0, &sem::LimitSet::tcp_speed_mps},
+                          {"elbow_speed_mps", in.elbow_speed_mps, 10.0, &sem::LimitSet::elbow_speed_mps},
+                          {"momentum_kgmps", in.momentum_kgmps, 1000.0, &sem::LimitSet::momentum_kgmps}};
+  sem::LimitSet out;
+  for (const Field& f : fields) {
+    if (std::isnan(f.value)) fail(SEMSAFE_ERR_NOT_FINITE, where + "." + f.name + " is NaN");
+    if (f.value == std::numeric_limits<double>::infinity()) continue;  // no limit
+    if (!in_range(f.value, 0.0, f.hi, true))
+      fail(SEMSAFE_ERR_INVALID_ARGUMENT, where + "." + f.name + " = " + num(f.value) + " is outside (0, " + num(f.hi) + "] (+INFINITY = no limit)");
+    out.*f.member = f.value;
+  }
+  return out;
+}
+
+sem::SafetyLimits limits_from_struct(const semsafe_safety_limits_t& in, std::size_t arms) {
+  if (in.struct_size < kSafetyLimitsV1)
+    fail(SEMSAFE_ERR_INVALID_ARGUMENT, "safety_limits.struct_size " + num(in.struct_size) + " is smaller than the oldest layout (" +
+                                           num(kSafetyLimitsV1) + "); fill it with semsafe_safety_limits_default()");
+  if (in.trigger_count > static_cast<std::size_t>(sem::kMaxTriggerPlanes))
+    fail(SEMSAFE_ERR_CAPACITY, "safety_limits: " + num(in.trigger_count) + " trigger planes exceed " + num(sem::kMaxTriggerPlanes));
+  if (in.trigger_count > 0 && in.triggers == nullptr) fail(SEMSAFE_ERR_NULL_ARGUMENT, "safety_limits.triggers is NULL");
+  sem::SafetyLimits out;
+  out.normal = limit_set_from_struct(in.normal, "safety_limits.normal");
+  out.reduced = limit_set_from_struct(in.reduced, "safety_limits.reduced");
+  const std::uint32_t arm_bits = arms >= 32 ? 0xffffffffu : (1u << arms) - 1u;
+  for (std::size_t i = 0; i < in.trigger_count; ++i) {
+    const semsafe_trigger_plane_t& t = in.triggers[i];
+    const std::string where = "safety_limits.triggers[" + num(i) + "]";
+    sem::TriggerPlane p;
+    const std::string name = t.name != nullptr ? std::string(t.name) : "plane" + num(i);
+    if (name.empty() || name.size() >= p.name.size()) fail(SEMSAFE_ERR_INVALID_ARGUMENT, where + ".name must have 1..31 characters");
+    std::memcpy(p.name.data(), name.data(), name.size());
+    if (!finite3(t.normal) || !std::isfinite(t.offset)) fail(SEMSAFE_ERR_NOT_FINITE, where + ": normal / offset is not finite");
+    const semsafe::Vec3 n(t.normal[0], t.normal[1], t.normal[2]);
+    if (!(n.norm() > 1e-9)) fail(SEMSAFE_ERR_INVALID_ARGUMENT, where + ".normal is zero");
+    p.normal = n / n.norm();
+    p.offset = t.offset / n.norm();
+    if (t.arm_mask == 0) fail(SEMSAFE_ERR_INVALID_ARGUMENT, where + ".arm_mask is empty (SEMSAFE_ALL_ARMS = every arm)");
+    if (t.arm_mask != SEMSAFE_ALL_ARMS && (t.arm_mask & ~arm_bits) != 0)
+      fail(SEMSAFE_ERR_INVALID_ARGUMENT, where + ".arm_mask names an arm the cell does not have (" + num(arms) + " arms)");
+    p.arm_mask = t.arm_mask;
+    out.triggers[static_cast<std::size_t>(out.num_triggers++)] = p;
+  }
+  return out;
+}
+
 sem::Scene scene_from_desc(const SceneHandle& h, const semsafe_scene_desc_t& d, sem::RuleSet& rules) {
   if (d.struct_size < kSceneDescV1)
     fail(SEMSAFE_ERR_INVALID_ARGUMENT, "desc.struct_size " + num(d.struct_size) + " is smaller than the oldest layout (" +
@@ -1231,6 +1285,10 @@ sem::Scene scene_from_desc(const SceneHandle& h, const semsafe_scene_desc_t& d, 
     rule.reason = where;
     rules.rules.push_back(std::move(rule));
   }
+  if (SEMSAFE_HAS_FIELD(semsafe_scene_desc_t, d.struct_size, safety_limits) && d.safety_limits != nullptr) {
+    rules.limits = limits_from_struct(*d.safety_limits, arms);
+    rules.has_limits = true;
+  }
   return scene;
 }
 
@@ -1262,6 +1320,15 @@ void semsafe_scene_object_default(semsafe_scene_object_t* o, const char* id) {
   o->rotation[0] = o->rotation[4] = o->rotation[8] = 1.0;
   o->box_size[0] = o->box_size[1] = o->box_size[2] = 0.1;
   o->up_axis[2] = 1.0;
+}
+
+void semsafe_safety_limits_default(semsafe_safety_limits_t* l) {
+  if (l == nullptr) return;
+  *l = semsafe_safety_limits_t{};
+  l->struct_size = sizeof(semsafe_safety_limits_t);
+  const double inf = std::numeric_limits<double>::infinity();
+  l->normal = {inf, inf, inf};
+  l->reduced = {inf, inf, inf};
 }
 
 void semsafe_scene_desc_default(semsafe_scene_desc_t* d) {

@@ -11,6 +11,11 @@
  *   older header keeps working. A struct_size smaller than the oldest known layout is rejected
  *   with SEMSAFE_ERR_INVALID_ARGUMENT. Array element structs (semsafe_obstacle_t,
  *   semsafe_moving_sphere_t, semsafe_task_target_t) are frozen: an extension gets a new type.
+ *   A semsafe_*_default() filler writes the whole layout of the library's own version, so once a
+ *   version is released its fillers never grow: a later release that appends fields to a struct
+ *   adds a new filler for the longer layout and keeps the old one writing the old size. (Before
+ *   the first release, 0.1, layouts still grow in place; the bindings track them in lockstep and
+ *   check every layout size against the library in their tests.)
  * - Errors: each handle keeps the message of its last failed call (semsafe_*_last_error(), never
  *   NULL, "" after a successful call); loaders, which have no handle yet, also write the message
  *   into a caller buffer `err` of `err_len` bytes (both may be NULL/0; always NUL-terminated,
@@ -50,6 +55,9 @@
  *   non-orthonormal pose rotation, zero up axis, duplicate id, double grasp  SEMSAFE_ERR_INVALID_ARGUMENT
  *   struct_size below the oldest layout (settings, desc, stale policy)  SEMSAFE_ERR_INVALID_ARGUMENT
  *   scene attached to a second filter, or made for another cell  SEMSAFE_ERR_WRONG_STATE / INVALID_ARGUMENT
+ *   safety limits: NaN field, trigger normal/offset  SEMSAFE_ERR_NOT_FINITE; limit ≤ 0 or above its
+ *   range, zero normal, empty or out-of-cell arm_mask, name of 0 or > 31 characters  INVALID_ARGUMENT;
+ *   > 8 trigger planes  CAPACITY; triggers NULL with a count  NULL_ARGUMENT
  * A rejected semsafe_filter_step still writes the previous safe command into command_out when
  * command_out is usable (non-NULL, n_out == dof): the output is never NaN and never left stale-
  * uninitialised. Before the first accepted step the previous safe command is all zeros.
@@ -368,6 +376,8 @@ typedef struct semsafe_diagnostics_t {
   int32_t semantic_rows;         /* C_sem rows assembled in the last step */
   int32_t reduced_mode;          /* 1: some arm ran under the reduced (UR-style) limit set */
   int32_t acceleration_relaxed;  /* velocity level: acceleration bounds dropped to keep every barrier row hard */
+  /* --- appended in 0.1 --- */
+  int32_t semantic_rows_dropped; /* C_sem rows NOT built in the last step because max_semantic_rows was reached (> 0: raise it) */
 } semsafe_diagnostics_t;
 /* Copies the diagnostics of the last step. [rt] */
 SEMSAFE_API semsafe_status_t semsafe_filter_get_diagnostics(const semsafe_filter_t* filter, semsafe_diagnostics_t* out);
@@ -520,6 +530,37 @@ typedef struct semsafe_rule_t {
   double margin_m, max_tilt_rad, radius_m, v_max_mps;
 } semsafe_rule_t;
 
+/* UR-style safety limits (the plain-struct form of "safety_limits" in "semsafe.rules/1"; the
+ * barrier rows are built by the filter, per arm). +INFINITY = no limit. Frozen layout.
+ * A norm limit ‖v‖ ≤ L is enforced through the inscribed box |v_x|, |v_y|, |v_z| ≤ L/√3 (six
+ * linear rows per limit; conservative: a motion along one world axis is held to 58 % of L, along
+ * a diagonal it may reach L). */
+typedef struct semsafe_limit_set_t {
+  double tcp_speed_mps;    /* ‖v_TCP‖ ∈ (0, 10] or +INFINITY */
+  double elbow_speed_mps;  /* ‖v_elbow‖ (the forearm link's origin) ∈ (0, 10] or +INFINITY */
+  double momentum_kgmps;   /* ‖Σ m_i v_com,i‖ incl. tool and held object ∈ (0, 1000] or +INFINITY */
+} semsafe_limit_set_t;
+
+#define SEMSAFE_ALL_ARMS 0xffffffffu
+/* An arm whose TCP p satisfies normal·p > offset runs under the reduced set (a UR "trigger reduced
+ * mode" plane). Frozen layout. */
+typedef struct semsafe_trigger_plane_t {
+  double normal[3];   /* world, non-zero (normalised, with offset, on input) */
+  double offset;      /* [m], for the normal as given */
+  uint32_t arm_mask;  /* bit a = arm a (cell order), or SEMSAFE_ALL_ARMS; non-zero */
+  const char* name;   /* ≤ 31 characters; NULL = "plane<i>" */
+} semsafe_trigger_plane_t;
+
+typedef struct semsafe_safety_limits_t {
+  uint32_t struct_size;                      /* sizeof(semsafe_safety_limits_t) */
+  semsafe_limit_set_t normal;                /* in force normally */
+  semsafe_limit_set_t reduced;               /* in reduced mode (field-wise min with normal: never looser) */
+  const semsafe_trigger_plane_t* triggers;   /* may be NULL when trigger_count == 0 */
+  size_t trigger_count;                      /* ≤ 8 */
+} semsafe_safety_limits_t;
+/* No limits (every field +INFINITY), no trigger planes. NULL is ignored. [rt] */
+SEMSAFE_API void semsafe_safety_limits_default(semsafe_safety_limits_t* limits);
+
 /* A whole scene publication. Arrays are copied. */
 typedef struct semsafe_scene_desc_t {
   uint32_t struct_size;                    /* sizeof(semsafe_scene_desc_t) */
@@ -530,6 +571,8 @@ typedef struct semsafe_scene_desc_t {
   const semsafe_rule_t* rules;             /* explicit rules (merged with the built-in ones) */
   size_t rule_count;
   double stamp_s;                          /* capture time (semsafe_steady_time_s clock); ≤ 0 = now */
+  /* --- appended in 0.1 (plain-struct safety limits); read only when struct_size covers it --- */
+  const semsafe_safety_limits_t* safety_limits; /* NULL = none from this source (merged by strictness with the other sources) */
 } semsafe_scene_desc_t;
 /* Empty scene, stamp "now". NULL is ignored. [rt] */
 SEMSAFE_API void semsafe_scene_desc_default(semsafe_scene_desc_t* desc);

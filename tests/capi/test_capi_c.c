@@ -873,6 +873,260 @@ static void test_scene_closed_loop(const semsafe_cell_t* cell) {
   semsafe_scene_destroy(s);
 }
 
+/* Safety limits through the plain structs: the same limits given as "safety_limits" JSON (the
+ * peer) must produce bit-identical commands; the TCP speed measured on the simulator (finite
+ * differences of its TCP pose, independent of the filter) must stay below the limit in force,
+ * which the unlimited nominal exceeds; trigger planes switch the reduced set; every bad field is
+ * rejected with a message and publishes nothing. */
+static double limits_loop(const semsafe_cell_t* cell, semsafe_scene_t* a, semsafe_scene_t* b, int reduced, double* max_diff,
+                          double* max_axis) {
+  semsafe_filter_t *fa = NULL, *fb = NULL;
+  semsafe_sim_t* sim = NULL;
+  semsafe_sim_settings_t ss;
+  semsafe_nominal_t nom;
+  semsafe_task_target_t t[2];
+  double q[N], qd[N], ua[N], ub[N], p0[3], R0[9], p1[3], R1[9], prev[3], target[3], vmax = 0.0;
+  char err[256];
+  int k, i;
+  *max_diff = 0.0;
+  *max_axis = 0.0;
+  semsafe_sim_settings_default(&ss);
+  ss.actuation = SEMSAFE_ACTUATION_VELOCITY;
+  CHECK_STATUS(semsafe_filter_create(cell, SEMSAFE_LEVEL_VELOCITY, NULL, NULL, &fa, err, sizeof err), SEMSAFE_OK);
+  CHECK_STATUS(semsafe_filter_create(cell, SEMSAFE_LEVEL_VELOCITY, NULL, NULL, &fb, err, sizeof err), SEMSAFE_OK);
+  CHECK_STATUS(semsafe_sim_create(cell, &ss, &sim, err, sizeof err), SEMSAFE_OK);
+  if (fa == NULL || fb == NULL || sim == NULL) return 0.0;
+  if (a != NULL) CHECK_STATUS(semsafe_filter_attach_scene(fa, a, NULL), SEMSAFE_OK);
+  if (b != NULL) CHECK_STATUS(semsafe_filter_attach_scene(fb, b, NULL), SEMSAFE_OK);
+  CHECK_STATUS(semsafe_filter_set_reduced_mode(fa, reduced), SEMSAFE_OK);
+  CHECK_STATUS(semsafe_filter_set_reduced_mode(fb, reduced), SEMSAFE_OK);
+  memcpy(q, kHome, sizeof q);
+  memset(qd, 0, sizeof qd);
+  CHECK_STATUS(semsafe_sim_set_state(sim, q, qd, N), SEMSAFE_OK);
+  CHECK_STATUS(semsafe_sim_tcp_pose(sim, 0, p0, R0), SEMSAFE_OK);
+  CHECK_STATUS(semsafe_sim_tcp_pose(sim, 1, p1, R1), SEMSAFE_OK);
+  memcpy(prev, p0, sizeof prev);
+  target[0] = p0[0];
+  target[1] = p0[1] + 0.35;
+  target[2] = p0[2] + 0.1;
+  semsafe_task_target_set(&t[0], target, R0);
+  semsafe_task_target_set(&t[1], p1, R1);
+  semsafe_nominal_default(&nom);
+  nom.targets = t;
+  nom.target_count = 2;
+  for (k = 0; k < 600; ++k) { /* 1.2 s */
+    double v2 = 0.0;
+    CHECK_STATUS(semsafe_sim_get_state(sim, q, qd, N), SEMSAFE_OK);
+    if (semsafe_filter_step(fa, q, qd, N, &nom, ua, N) != SEMSAFE_OK || semsafe_filter_step(fb, q, qd, N, &nom, ub, N) != SEMSAFE_OK) {
+      ++g_failures;
+      fprintf(stderr, "limits loop step %d: %s / %s\n", k, semsafe_filter_last_error(fa), semsafe_filter_last_error(fb));
+      break;
+    }
+    for (i = 0; i < N; ++i)
+      if (fabs(ua[i] - ub[i]) > *max_diff) *max_diff = fabs(ua[i] - ub[i]);
+    CHECK_STATUS(semsafe_sim_set_command(sim, ua, N), SEMSAFE_OK);
+    CHECK_STATUS(semsafe_sim_step(sim, 0.0), SEMSAFE_OK);
+    CHECK_STATUS(semsafe_sim_tcp_pose(sim, 0, p0, R0), SEMSAFE_OK);
+    for (i = 0; i < 3; ++i) {
+      v2 += (p0[i] - prev[i]) * (p0[i] - prev[i]);
+      if (fabs(p0[i] - prev[i]) / 0.002 > *max_axis) *max_axis = fabs(p0[i] - prev[i]) / 0.002;
+    }
+    memcpy(prev, p0, sizeof prev);
+    if (sqrt(v2) / 0.002 > vmax) vmax = sqrt(v2) / 0.002;
+  }
+  semsafe_sim_destroy(sim);
+  semsafe_filter_destroy(fa);
+  semsafe_filter_destroy(fb);
+  return vmax;
+}
+
+static void test_scene_safety_limits(const semsafe_cell_t* cell) {
+  static const char* kEmptyScene = "{\"format\": \"semsafe.scene/1\", \"arms\": [\"ur5e\", \"ur10e\"], \"objects\": []}";
+  static const char* kRules =
+      "{\"format\": \"semsafe.rules/1\", \"rules\": [], \"safety_limits\": {\"normal\": {\"tcp_speed_mps\": 0.25}, "
+      "\"reduced\": {\"tcp_speed_mps\": 0.1}}}";
+  semsafe_scene_settings_t ss;
+  semsafe_scene_t *a = NULL, *b = NULL, *c = NULL;
+  semsafe_scene_desc_t d;
+  semsafe_safety_limits_t lim;
+  semsafe_trigger_plane_t tp[9];
+  semsafe_filter_t* f = NULL;
+  semsafe_diagnostics_t dg;
+  semsafe_nominal_t nom;
+  double q[N], qd[N], u[N], diff = 0.0, v_free, v_normal, v_reduced, ax_free, ax_normal, ax_reduced;
+  const double inv_sqrt3 = 0.57735026918962576;
+  uint64_t before;
+  char err[256];
+  int i;
+  semsafe_scene_settings_default(&ss);
+  ss.builtin_rules = 0;
+  ss.max_age_s = 1e6;
+  CHECK_STATUS(semsafe_scene_create(cell, &ss, &a, err, sizeof err), SEMSAFE_OK);
+  CHECK_STATUS(semsafe_scene_create(cell, &ss, &b, err, sizeof err), SEMSAFE_OK);
+  CHECK_STATUS(semsafe_scene_create(cell, &ss, &c, err, sizeof err), SEMSAFE_OK);
+  if (a == NULL || b == NULL || c == NULL) return;
+  semsafe_safety_limits_default(&lim);
+  CHECK(lim.struct_size == sizeof lim && isinf(lim.normal.tcp_speed_mps) && isinf(lim.reduced.momentum_kgmps) && lim.trigger_count == 0);
+  lim.normal.tcp_speed_mps = 0.25;
+  lim.reduced.tcp_speed_mps = 0.1;
+  semsafe_scene_desc_default(&d);
+  CHECK(d.safety_limits == NULL);
+  d.safety_limits = &lim;
+  CHECK_STATUS(semsafe_scene_set(a, &d), SEMSAFE_OK);
+  CHECK_STATUS(semsafe_scene_set_json(b, kEmptyScene, kRules, 0.0), SEMSAFE_OK);
+  CHECK_STATUS(semsafe_scene_set(c, &d), SEMSAFE_OK); /* c: the same limits, for the unlimited peer run below */
+
+  /* The filter keeps ‖v‖ ≤ v_lim through the inscribed box |v_i| ≤ v_lim/√3 (linear rows;
+   * conservative): measured on the simulator, the speed stays ≤ v_lim, every component ≤ v_lim/√3,
+   * and the box binds (a component reaches it: the limit slows, it does not stop). */
+  v_free = limits_loop(cell, NULL, NULL, 0, &diff, &ax_free);
+  v_normal = limits_loop(cell, a, b, 0, &diff, &ax_normal);
+  printf("safety limits (plain structs vs JSON): max |u_struct - u_json| %.3e; TCP speed / largest component: no limits %.3f / %.3f, "
+         "normal (0.25) %.3f / %.3f",
+         diff, v_free, ax_free, v_normal, ax_normal);
+  CHECK(diff == 0.0);
+  v_reduced = limits_loop(cell, a, b, 1, &diff, &ax_reduced);
+  printf(", reduced (0.1) %.3f / %.3f m/s; max diff %.3e\n", v_reduced, ax_reduced, diff);
+  CHECK(diff == 0.0);
+  CHECK(v_free > 0.35 && ax_free > 0.25 * inv_sqrt3 * 1.5); /* the nominal is faster than the limit: the checks can fail */
+  CHECK(v_normal <= 0.25);                                   /* simulator-measured TCP speed */
+  CHECK(ax_normal <= 0.25 * inv_sqrt3 * 1.02);               /* inner velocity loop lag: 2 % */
+  CHECK(ax_normal > 0.25 * inv_sqrt3 * 0.95);
+  CHECK(v_reduced <= 0.1);
+  CHECK(ax_reduced <= 0.1 * inv_sqrt3 * 1.02);
+  CHECK(ax_reduced > 0.1 * inv_sqrt3 * 0.95);
+
+  /* trigger planes: one every TCP is past (n·p > -10) → reduced for arm 0 only; one none is past → normal */
+  semsafe_filter_create(cell, SEMSAFE_LEVEL_VELOCITY, NULL, NULL, &f, err, sizeof err);
+  CHECK(f != NULL);
+  if (f != NULL) {
+    memcpy(q, kHome, sizeof q);
+    memset(qd, 0, sizeof qd);
+    semsafe_nominal_default(&nom);
+    dg.struct_size = sizeof dg;
+    CHECK_STATUS(semsafe_filter_attach_scene(f, c, NULL), SEMSAFE_OK);
+    memset(tp, 0, sizeof tp);
+    tp[0].normal[2] = 2.0; /* not unit: normalised with the offset (−20 / 2 = −10 m) */
+    tp[0].offset = -20.0;
+    tp[0].arm_mask = 1u;
+    tp[0].name = "everywhere";
+    lim.triggers = tp;
+    lim.trigger_count = 1;
+    CHECK_STATUS(semsafe_scene_set(c, &d), SEMSAFE_OK);
+    CHECK_STATUS(semsafe_filter_step(f, q, qd, N, &nom, u, N), SEMSAFE_OK);
+    CHECK_STATUS(semsafe_filter_get_diagnostics(f, &dg), SEMSAFE_OK);
+    CHECK(dg.reduced_mode == 1);
+    tp[0].offset = 20.0;
+    CHECK_STATUS(semsafe_scene_set(c, &d), SEMSAFE_OK);
+    CHECK_STATUS(semsafe_filter_step(f, q, qd, N, &nom, u, N), SEMSAFE_OK);
+    CHECK_STATUS(semsafe_filter_get_diagnostics(f, &dg), SEMSAFE_OK);
+    CHECK(dg.reduced_mode == 0);
+    CHECK(dg.semantic_rows_dropped == 0);
+    semsafe_filter_destroy(f);
+  }
+
+  /* bad fields: each one rejected with a message, nothing published */
+  before = published(c);
+#define LIMITS_BAD(mutate, expected)                                     \
+  do {                                                                   \
+    semsafe_safety_limits_default(&lim);                                 \
+    memset(tp, 0, sizeof tp);                                            \
+    for (i = 0; i < 9; ++i) {                                            \
+      tp[i].normal[0] = 1.0;                                             \
+      tp[i].arm_mask = SEMSAFE_ALL_ARMS;                                 \
+    }                                                                    \
+    lim.triggers = tp;                                                   \
+    lim.trigger_count = 1;                                               \
+    mutate;                                                              \
+    CHECK_STATUS(semsafe_scene_set(c, &d), expected);                    \
+    CHECK(strlen(semsafe_scene_last_error(c)) > 10);                     \
+  } while (0)
+  LIMITS_BAD(lim.normal.tcp_speed_mps = NAN, SEMSAFE_ERR_NOT_FINITE);
+  LIMITS_BAD(lim.reduced.elbow_speed_mps = 0.0, SEMSAFE_ERR_INVALID_ARGUMENT);
+  LIMITS_BAD(lim.normal.momentum_kgmps = 1001.0, SEMSAFE_ERR_INVALID_ARGUMENT);
+  LIMITS_BAD(lim.normal.tcp_speed_mps = -INFINITY, SEMSAFE_ERR_INVALID_ARGUMENT);
+  LIMITS_BAD(lim.struct_size = 8, SEMSAFE_ERR_INVALID_ARGUMENT);
+  LIMITS_BAD(lim.trigger_count = 9, SEMSAFE_ERR_CAPACITY);
+  LIMITS_BAD(lim.triggers = NULL, SEMSAFE_ERR_NULL_ARGUMENT);
+  LIMITS_BAD(tp[0].normal[0] = 0.0, SEMSAFE_ERR_INVALID_ARGUMENT);
+  LIMITS_BAD(tp[0].offset = NAN, SEMSAFE_ERR_NOT_FINITE);
+  LIMITS_BAD(tp[0].arm_mask = 0, SEMSAFE_ERR_INVALID_ARGUMENT);
+  LIMITS_BAD(tp[0].arm_mask = 4u, SEMSAFE_ERR_INVALID_ARGUMENT);
+  LIMITS_BAD(tp[0].name = "a_name_that_is_longer_than_31_chars", SEMSAFE_ERR_INVALID_ARGUMENT);
+  LIMITS_BAD(tp[0].name = "", SEMSAFE_ERR_INVALID_ARGUMENT);
+#undef LIMITS_BAD
+  CHECK(published(c) == before);
+  /* an older caller's desc (without the safety_limits field) still works and carries none */
+  semsafe_safety_limits_default(&lim);
+  d.struct_size = (uint32_t)offsetof(semsafe_scene_desc_t, safety_limits);
+  CHECK_STATUS(semsafe_scene_set(c, &d), SEMSAFE_OK);
+  d.struct_size = (uint32_t)offsetof(semsafe_scene_desc_t, safety_limits) - 1;
+  CHECK_STATUS(semsafe_scene_set(c, &d), SEMSAFE_ERR_INVALID_ARGUMENT);
+  semsafe_scene_destroy(a);
+  semsafe_scene_destroy(b);
+  semsafe_scene_destroy(c);
+}
+
+/* C_sem rows that do not fit max_semantic_rows are counted, not silently dropped: a filter with
+ * capacity 4 reports semantic_rows == 4 and semantic_rows_dropped == (rows a large filter builds) − 4. */
+static void test_semantic_rows_dropped(const semsafe_cell_t* cell) {
+  semsafe_scene_settings_t ss;
+  semsafe_scene_t *s1 = NULL, *s2 = NULL;
+  semsafe_scene_object_t obj[2];
+  semsafe_grasp_t g;
+  semsafe_rule_t r;
+  semsafe_scene_desc_t d;
+  semsafe_filter_settings_t fs;
+  semsafe_filter_t *big = NULL, *small = NULL;
+  semsafe_diagnostics_t db, dsm;
+  semsafe_nominal_t nom;
+  double q[N], qd[N], u[N];
+  char err[256];
+  semsafe_scene_settings_default(&ss); /* built-in rules on: many C_sem rows */
+  ss.max_age_s = 1e6;
+  CHECK_STATUS(semsafe_scene_create(cell, &ss, &s1, err, sizeof err), SEMSAFE_OK);
+  CHECK_STATUS(semsafe_scene_create(cell, &ss, &s2, err, sizeof err), SEMSAFE_OK);
+  if (s1 == NULL || s2 == NULL) return;
+  make_plain_scene(obj, &g, &r, &d);
+  CHECK_STATUS(semsafe_scene_set(s1, &d), SEMSAFE_OK);
+  CHECK_STATUS(semsafe_scene_set(s2, &d), SEMSAFE_OK);
+  semsafe_filter_settings_default(&fs);
+  CHECK_STATUS(semsafe_filter_create(cell, SEMSAFE_LEVEL_VELOCITY, &fs, NULL, &big, err, sizeof err), SEMSAFE_OK);
+  fs.max_semantic_rows = 4;
+  CHECK_STATUS(semsafe_filter_create(cell, SEMSAFE_LEVEL_VELOCITY, &fs, NULL, &small, err, sizeof err), SEMSAFE_OK);
+  if (big != NULL && small != NULL) {
+    CHECK_STATUS(semsafe_filter_attach_scene(big, s1, NULL), SEMSAFE_OK);
+    CHECK_STATUS(semsafe_filter_attach_scene(small, s2, NULL), SEMSAFE_OK);
+    memcpy(q, kHome, sizeof q);
+    memset(qd, 0, sizeof qd);
+    semsafe_nominal_default(&nom);
+    db.struct_size = sizeof db;
+    dsm.struct_size = sizeof dsm;
+    CHECK_STATUS(semsafe_filter_step(big, q, qd, N, &nom, u, N), SEMSAFE_OK);
+    CHECK_STATUS(semsafe_filter_step(small, q, qd, N, &nom, u, N), SEMSAFE_OK);
+    CHECK_STATUS(semsafe_filter_get_diagnostics(big, &db), SEMSAFE_OK);
+    CHECK_STATUS(semsafe_filter_get_diagnostics(small, &dsm), SEMSAFE_OK);
+    printf("C_sem capacity: %d rows needed; capacity 4: %d built, %d dropped\n", db.semantic_rows, dsm.semantic_rows, dsm.semantic_rows_dropped);
+    CHECK(db.semantic_rows > 4 && db.semantic_rows_dropped == 0);
+    CHECK(dsm.semantic_rows == 4);
+    CHECK(dsm.semantic_rows_dropped == db.semantic_rows - 4);
+    /* an older caller's struct (without the field) is not written beyond its end */
+    {
+      unsigned char raw[sizeof(semsafe_diagnostics_t)];
+      semsafe_diagnostics_t* old = (semsafe_diagnostics_t*)(void*)raw;
+      memset(raw, 0xAB, sizeof raw);
+      old->struct_size = (uint32_t)offsetof(semsafe_diagnostics_t, semantic_rows_dropped);
+      CHECK_STATUS(semsafe_filter_get_diagnostics(small, old), SEMSAFE_OK);
+      CHECK(raw[offsetof(semsafe_diagnostics_t, semantic_rows_dropped)] == 0xAB);
+      CHECK(old->semantic_rows == 4);
+    }
+  }
+  semsafe_filter_destroy(big);
+  semsafe_filter_destroy(small);
+  semsafe_scene_destroy(s1);
+  semsafe_scene_destroy(s2);
+}
+
 /* Run-time settings, reduced mode and gravity compensation. */
 static void test_runtime_settings(const semsafe_cell_t* cell, const char* models) {
   semsafe_filter_t* f = NULL;
@@ -1031,6 +1285,8 @@ int main(int argc, char** argv) {
     test_closed_loop(cell);
     test_scene_bad_input(cell, models);
     test_scene_closed_loop(cell);
+    test_scene_safety_limits(cell);
+    test_semantic_rows_dropped(cell);
     test_runtime_settings(cell, models);
   }
   semsafe_cell_destroy(cell);

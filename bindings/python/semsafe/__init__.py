@@ -432,6 +432,7 @@ class Filter(_Handle):
             "semantic_rows": d.semantic_rows,
             "reduced_mode": bool(d.reduced_mode),
             "acceleration_relaxed": bool(d.acceleration_relaxed),
+            "semantic_rows_dropped": d.semantic_rows_dropped,
         }
 
     def settings(self):
@@ -576,7 +577,11 @@ class Scene(_Handle):
         rj = rules_json.encode() if isinstance(rules_json, str) else rules_json
         self._check(_lib.semsafe_scene_set_json(self.handle, sj, rj, float(stamp_s)))
 
-    def set(self, objects, grasps=(), rules=(), stamp_s=0.0):
+    def set(self, objects, grasps=(), rules=(), stamp_s=0.0, safety_limits=None):
+        """Publishes a scene from plain values (no JSON): objects, grasps and rules as dicts, and
+        optionally UR-style safety limits {"normal": {"tcp_speed_mps": 0.25, ...}, "reduced": {...},
+        "triggers": [{"normal": (0, 1, 0), "offset": 0.5, "arms": [0], "name": "operator_side"}]}
+        (omitted limit = none; "arms" omitted = every arm)."""
         objects, grasps, rules = list(objects), list(grasps), list(rules)
         keep = []
         objs = (_capi.SceneObject * max(1, len(objects)))()
@@ -631,7 +636,40 @@ class Scene(_Handle):
         d.grasps, d.grasp_count = gr, len(grasps)
         d.rules, d.rule_count = rl, len(rules)
         d.stamp_s = float(stamp_s)
+        if safety_limits is not None:
+            lim, planes = self._safety_limits(safety_limits, keep)
+            keep.append(planes)
+            d.safety_limits = ctypes.pointer(lim)
         self._check(_lib.semsafe_scene_set(self.handle, ctypes.byref(d)))
+
+    @staticmethod
+    def _safety_limits(spec, keep):
+        unknown = set(spec) - {"normal", "reduced", "triggers"}
+        if unknown:
+            raise Error(_capi.ERR_INVALID_ARGUMENT, f"safety_limits: unknown keys {sorted(unknown)}")
+        lim = _capi.SafetyLimits()
+        _lib.semsafe_safety_limits_default(ctypes.byref(lim))
+        for part in ("normal", "reduced"):
+            values = dict(spec.get(part, {}))
+            bad = set(values) - {"tcp_speed_mps", "elbow_speed_mps", "momentum_kgmps"}
+            if bad:
+                raise Error(_capi.ERR_INVALID_ARGUMENT, f"safety_limits.{part}: unknown keys {sorted(bad)}")
+            for k, v in values.items():
+                setattr(getattr(lim, part), k, float(v))
+        triggers = list(spec.get("triggers", ()))
+        planes = (_capi.TriggerPlane * max(1, len(triggers)))()
+        for i, t in enumerate(triggers):
+            planes[i].normal[:] = [float(x) for x in np.asarray(t["normal"], dtype=np.float64).reshape(3)]
+            planes[i].offset = float(t["offset"])
+            arms = t.get("arms")
+            planes[i].arm_mask = _capi.ALL_ARMS if arms is None else sum(1 << int(a) for a in arms)
+            if t.get("name") is not None:
+                nm = t["name"].encode()
+                keep.append(nm)
+                planes[i].name = nm
+        lim.triggers = planes
+        lim.trigger_count = len(triggers)
+        return lim, planes
 
     @property
     def published_count(self):

@@ -87,7 +87,7 @@ class Diagnostics(Structure):
                 # appended in 0.1 (scene API)
                 ("scene_attached", c_int32), ("scene_stale", c_int32), ("scene_sequence", c_uint64),
                 ("scene_age_s", c_double), ("semantic_rows", c_int32), ("reduced_mode", c_int32),
-                ("acceleration_relaxed", c_int32)]
+                ("acceleration_relaxed", c_int32), ("semantic_rows_dropped", c_int32)]
 
 
 ATTRIBUTES = ("electronic", "fragile", "liquid", "hot", "sharp", "dense", "human", "container", "target", "food",
@@ -119,10 +119,28 @@ class Rule(Structure):
                 ("v_max_mps", c_double)]
 
 
+class LimitSet(Structure):
+    _fields_ = [("tcp_speed_mps", c_double), ("elbow_speed_mps", c_double), ("momentum_kgmps", c_double)]
+
+
+class TriggerPlane(Structure):
+    _fields_ = [("normal", c_double * 3), ("offset", c_double), ("arm_mask", c_uint32), ("name", c_char_p)]
+
+
+ALL_ARMS = 0xFFFFFFFF
+
+
+class SafetyLimits(Structure):
+    _fields_ = [("struct_size", c_uint32), ("normal", LimitSet), ("reduced", LimitSet),
+                ("triggers", POINTER(TriggerPlane)), ("trigger_count", c_size_t)]
+
+
 class SceneDesc(Structure):
     _fields_ = [("struct_size", c_uint32), ("objects", POINTER(SceneObject)), ("object_count", c_size_t),
                 ("grasps", POINTER(Grasp)), ("grasp_count", c_size_t), ("rules", POINTER(Rule)),
-                ("rule_count", c_size_t), ("stamp_s", c_double)]
+                ("rule_count", c_size_t), ("stamp_s", c_double),
+                # appended in 0.1
+                ("safety_limits", POINTER(SafetyLimits))]
 
 
 class StalePolicy(Structure):
@@ -217,6 +235,7 @@ PROTOTYPES = {
     "semsafe_scene_last_error": (c_char_p, [H]),
     "semsafe_scene_set_json": (c_int, [H, c_char_p, c_char_p, c_double]),
     "semsafe_scene_object_default": (None, [POINTER(SceneObject), c_char_p]),
+    "semsafe_safety_limits_default": (None, [POINTER(SafetyLimits)]),
     "semsafe_scene_desc_default": (None, [POINTER(SceneDesc)]),
     "semsafe_scene_set": (c_int, [H, POINTER(SceneDesc)]),
     "semsafe_scene_published_count": (c_int, [H, POINTER(c_uint64)]),

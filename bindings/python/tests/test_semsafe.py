@@ -42,7 +42,7 @@ def test_struct_layouts_match_the_header():
     assert ctypes.sizeof(_capi.TaskTarget) == 8 + 8 * (3 + 9 + 4 + 3 + 3)
     assert ctypes.sizeof(_capi.Diagnostics) == 152
     for T, fn in [(_capi.SceneSettings, "semsafe_scene_settings_default"), (_capi.SceneDesc, "semsafe_scene_desc_default"),
-                  (_capi.StalePolicy, "semsafe_stale_policy_default")]:
+                  (_capi.StalePolicy, "semsafe_stale_policy_default"), (_capi.SafetyLimits, "semsafe_safety_limits_default")]:
         x = T()
         getattr(semsafe._lib, fn)(ctypes.byref(x))
         assert x.struct_size == ctypes.sizeof(T), T.__name__
@@ -397,6 +397,78 @@ def test_scene_staleness(cell):
         f.step(HOME, np.zeros(12))
         d = f.diagnostics()
         assert not d["scene_stale"] and d["scene_sequence"] == 2
+
+
+def limits_loop(cell, a, b, reduced, steps=600):
+    """UR5e nominal 0.36 m away (fast); filter a and b (scenes a / b attached) see the same states.
+    Returns max |u_a - u_b| and the largest TCP velocity component measured on the simulator."""
+    diff, axis = 0.0, 0.0
+    with semsafe.Filter(cell, "velocity") as fa, semsafe.Filter(cell, "velocity") as fb, \
+            semsafe.Simulator(cell, actuation="velocity") as sim:
+        if a is not None:
+            fa.attach_scene(a)
+            fb.attach_scene(b)
+        fa.set_reduced_mode(reduced)
+        fb.set_reduced_mode(reduced)
+        sim.set_state(HOME)
+        p0, r0 = sim.tcp_pose(0)
+        p1, r1 = sim.tcp_pose(1)
+        targets = [(p0 + np.array([0.0, 0.35, 0.1]), r0), (p1, r1)]
+        prev = p0
+        for _ in range(steps):
+            q, qd = sim.state()
+            ua = fa.step(q, qd, targets=targets).copy()
+            ub = fb.step(q, qd, targets=targets).copy()
+            diff = max(diff, float(np.max(np.abs(ua - ub))))
+            sim.set_command(ua)
+            sim.step()
+            p, _ = sim.tcp_pose(0)
+            axis = max(axis, float(np.max(np.abs(p - prev))) / 0.002)
+            prev = p
+    return diff, axis
+
+
+def test_scene_safety_limits_plain_equals_json(cell):
+    """Mirrors test_scene_safety_limits in test_capi_c.c: the plain-struct limits and the same
+    "safety_limits" JSON (peer) give identical commands; the speed box |v_i| <= v/sqrt(3) holds on
+    the simulator and binds; trigger planes switch to the reduced set; bad fields are errors."""
+    empty = '{"format": "semsafe.scene/1", "arms": ["ur5e", "ur10e"], "objects": []}'
+    rules = ('{"format": "semsafe.rules/1", "rules": [], "safety_limits": {"normal": {"tcp_speed_mps": 0.25}, '
+             '"reduced": {"tcp_speed_mps": 0.1}}}')
+    lim = {"normal": {"tcp_speed_mps": 0.25}, "reduced": {"tcp_speed_mps": 0.1}}
+    with semsafe.Scene(cell, builtin_rules=False, max_age_s=1e6) as a, \
+            semsafe.Scene(cell, builtin_rules=False, max_age_s=1e6) as b:
+        a.set([], safety_limits=lim)
+        b.set_json(empty, rules)
+        _, ax_free = limits_loop(cell, None, None, False)
+        for reduced, v in ((False, 0.25), (True, 0.1)):
+            diff, ax = limits_loop(cell, a, b, reduced)
+            assert diff == 0.0
+            assert ax <= v / math.sqrt(3) * 1.02, (reduced, ax)
+            assert ax > v / math.sqrt(3) * 0.95, (reduced, ax)
+        assert ax_free > 0.25 / math.sqrt(3) * 1.5
+        with semsafe.Filter(cell, "velocity") as f:
+            f.attach_scene(a)
+            for offset, expect in ((-20.0, True), (20.0, False)):
+                a.set([], safety_limits=dict(lim, triggers=[{"normal": (0, 0, 2), "offset": offset, "arms": [0], "name": "z"}]))
+                f.step(HOME, np.zeros(12))
+                assert f.diagnostics()["reduced_mode"] is expect
+                assert f.diagnostics()["semantic_rows_dropped"] == 0
+        n = a.published_count
+        bad = [({"normal": {"tcp_speed_mps": float("nan")}}, _capi.ERR_NOT_FINITE),
+               ({"normal": {"tcp_speed_mps": 0.0}}, _capi.ERR_INVALID_ARGUMENT),
+               ({"reduced": {"momentum_kgmps": 2000.0}}, _capi.ERR_INVALID_ARGUMENT),
+               ({"triggers": [{"normal": (0, 0, 0), "offset": 0.0}]}, _capi.ERR_INVALID_ARGUMENT),
+               ({"triggers": [{"normal": (1, 0, 0), "offset": 0.0, "arms": [3]}]}, _capi.ERR_INVALID_ARGUMENT),
+               ({"triggers": [{"normal": (1, 0, 0), "offset": 0.0}] * 9}, _capi.ERR_CAPACITY)]
+        for spec, status in bad:
+            with pytest.raises(semsafe.Error) as e:
+                a.set([], safety_limits=spec)
+            assert e.value.status == status, (spec, e.value)
+            assert "safety_limits" in str(e.value)
+        with pytest.raises(semsafe.Error):
+            a.set([], safety_limits={"normal": {"tcp_speed": 1.0}})  # misspelt key: the binding refuses it
+        assert a.published_count == n
 
 
 def test_runtime_settings_reduced_mode_and_gravity(cell):

@@ -182,6 +182,8 @@ pub struct semsafe_diagnostics_t {
     pub semantic_rows: i32,
     pub reduced_mode: i32,
     pub acceleration_relaxed: i32,
+    // appended in 0.1
+    pub semantic_rows_dropped: i32,
 }
 
 pub enum semsafe_scene_t {}
@@ -259,6 +261,35 @@ pub struct semsafe_rule_t {
 }
 
 #[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct semsafe_limit_set_t {
+    pub tcp_speed_mps: c_double,
+    pub elbow_speed_mps: c_double,
+    pub momentum_kgmps: c_double,
+}
+
+pub const SEMSAFE_ALL_ARMS: u32 = 0xffff_ffff;
+
+#[repr(C)]
+#[derive(Clone, Copy, Debug)]
+pub struct semsafe_trigger_plane_t {
+    pub normal: [c_double; 3],
+    pub offset: c_double,
+    pub arm_mask: u32,
+    pub name: *const c_char,
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, Debug)]
+pub struct semsafe_safety_limits_t {
+    pub struct_size: u32,
+    pub normal: semsafe_limit_set_t,
+    pub reduced: semsafe_limit_set_t,
+    pub triggers: *const semsafe_trigger_plane_t,
+    pub trigger_count: usize,
+}
+
+#[repr(C)]
 #[derive(Clone, Copy, Debug)]
 pub struct semsafe_scene_desc_t {
     pub struct_size: u32,
@@ -269,6 +300,8 @@ pub struct semsafe_scene_desc_t {
     pub rules: *const semsafe_rule_t,
     pub rule_count: usize,
     pub stamp_s: c_double,
+    // appended in 0.1
+    pub safety_limits: *const semsafe_safety_limits_t,
 }
 
 #[repr(C)]
@@ -341,6 +374,7 @@ extern "C" {
     pub fn semsafe_scene_set_json(scene: *mut semsafe_scene_t, scene_json: *const c_char, rules_json: *const c_char, stamp_s: c_double) -> semsafe_status_t;
     pub fn semsafe_scene_object_default(object: *mut semsafe_scene_object_t, id: *const c_char);
     pub fn semsafe_scene_desc_default(desc: *mut semsafe_scene_desc_t);
+    pub fn semsafe_safety_limits_default(limits: *mut semsafe_safety_limits_t);
     pub fn semsafe_scene_set(scene: *mut semsafe_scene_t, desc: *const semsafe_scene_desc_t) -> semsafe_status_t;
     pub fn semsafe_scene_published_count(scene: *const semsafe_scene_t, count: *mut u64) -> semsafe_status_t;
     pub fn semsafe_scene_set_max_age(scene: *mut semsafe_scene_t, max_age_s: c_double) -> semsafe_status_t;
@@ -392,6 +426,11 @@ mod tests {
             let mut d = MaybeUninit::<semsafe_scene_desc_t>::zeroed();
             semsafe_scene_desc_default(d.as_mut_ptr());
             assert_eq!(d.assume_init().struct_size as usize, size_of::<semsafe_scene_desc_t>());
+            let mut l = MaybeUninit::<semsafe_safety_limits_t>::zeroed();
+            semsafe_safety_limits_default(l.as_mut_ptr());
+            let l = l.assume_init();
+            assert_eq!(l.struct_size as usize, size_of::<semsafe_safety_limits_t>());
+            assert!(l.normal.tcp_speed_mps.is_infinite() && l.reduced.momentum_kgmps.is_infinite());
             let mut p = MaybeUninit::<semsafe_stale_policy_t>::zeroed();
             semsafe_stale_policy_default(p.as_mut_ptr());
             assert_eq!(p.assume_init().struct_size as usize, size_of::<semsafe_stale_policy_t>());

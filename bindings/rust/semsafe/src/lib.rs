@@ -440,6 +440,33 @@ impl SceneObject {
 }
 pub const IDENTITY: [f64; 9] = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
 pub type Grasp = sys::semsafe_grasp_t;
+/// One UR-style limit set (f64::INFINITY = no limit); see semsafe.h for the ranges.
+pub type LimitSet = sys::semsafe_limit_set_t;
+pub const NO_LIMITS: LimitSet = LimitSet { tcp_speed_mps: f64::INFINITY, elbow_speed_mps: f64::INFINITY, momentum_kgmps: f64::INFINITY };
+
+/// A "trigger reduced mode" plane: an arm whose TCP p has normal·p > offset runs under the reduced set.
+#[derive(Clone, Debug)]
+pub struct TriggerPlane {
+    pub normal: [f64; 3],
+    pub offset: f64,
+    /// bit a = arm a; sys::SEMSAFE_ALL_ARMS = every arm
+    pub arm_mask: u32,
+    pub name: Option<String>,
+}
+
+/// Safety limits published with a scene (the plain-struct form of "safety_limits").
+#[derive(Clone, Debug)]
+pub struct SafetyLimits {
+    pub normal: LimitSet,
+    pub reduced: LimitSet,
+    pub triggers: Vec<TriggerPlane>,
+}
+
+impl Default for SafetyLimits {
+    fn default() -> Self {
+        SafetyLimits { normal: NO_LIMITS, reduced: NO_LIMITS, triggers: Vec::new() }
+    }
+}
 pub type Rule = sys::semsafe_rule_t;
 
 /// The semantic scene of a cell: publishes (JSON or plain structs) wait-free to one attached filter.
@@ -468,6 +495,11 @@ impl Scene {
     }
     /// Plain data, no text parsing.
     pub fn set(&mut self, objects: &[SceneObject], grasps: &[Grasp], rules: &[Rule], stamp_s: f64) -> Result<()> {
+        self.set_with_limits(objects, grasps, rules, None, stamp_s)
+    }
+    /// Plain data with optional UR-style safety limits (merged by strictness with the built-in rules).
+    pub fn set_with_limits(&mut self, objects: &[SceneObject], grasps: &[Grasp], rules: &[Rule], limits: Option<&SafetyLimits>,
+                           stamp_s: f64) -> Result<()> {
         let mut ids = Vec::with_capacity(objects.len() * 2);
         for o in objects {
             ids.push(cstr(&o.id)?);
@@ -510,6 +542,34 @@ impl Scene {
         d.rules = rules.as_ptr();
         d.rule_count = rules.len();
         d.stamp_s = stamp_s;
+        let names = match limits {
+            Some(l) => l.triggers.iter().map(|t| t.name.as_deref().map(cstr).transpose()).collect::<Result<Vec<_>>>()?,
+            None => Vec::new(),
+        };
+        let planes: Vec<sys::semsafe_trigger_plane_t> = limits
+            .map(|l| {
+                l.triggers
+                    .iter()
+                    .zip(&names)
+                    .map(|(t, n)| sys::semsafe_trigger_plane_t {
+                        normal: t.normal,
+                        offset: t.offset,
+                        arm_mask: t.arm_mask,
+                        name: n.as_ref().map_or(ptr::null(), |c| c.as_ptr()),
+                    })
+                    .collect()
+            })
+            .unwrap_or_default();
+        let mut lim = std::mem::MaybeUninit::<sys::semsafe_safety_limits_t>::zeroed();
+        unsafe { sys::semsafe_safety_limits_default(lim.as_mut_ptr()) };
+        let mut lim = unsafe { lim.assume_init() };
+        if let Some(l) = limits {
+            lim.normal = l.normal;
+            lim.reduced = l.reduced;
+            lim.triggers = planes.as_ptr();
+            lim.trigger_count = planes.len();
+            d.safety_limits = &lim;
+        }
         let st = unsafe { sys::semsafe_scene_set(self.inner.0, &d) };
         self.last(st)
     }

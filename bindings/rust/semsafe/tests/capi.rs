@@ -237,3 +237,96 @@ fn gravity_compensation_holds_the_cell() {
     let mut g = [0.0; 11];
     assert_eq!(f.gravity(&HOME, &mut g).err().unwrap().status, sys::SEMSAFE_ERR_SIZE_MISMATCH);
 }
+
+/// Mirrors test_scene_safety_limits (tests/capi/test_capi_c.c): plain-struct limits == the same
+/// "safety_limits" JSON (bit-identical commands); the speed box |v_i| ≤ v/√3 holds on the
+/// simulator and binds; trigger planes switch to the reduced set; bad fields are rejected.
+#[test]
+fn safety_limits_plain_equal_json_and_hold_on_the_simulator() {
+    let cell = Cell::load(format!("{}/cells/dual_ur.json", models())).unwrap();
+    let mut settings = default_scene_settings();
+    settings.builtin_rules = 0;
+    settings.max_age_s = 1e6;
+    let mut a = Scene::new(&cell, Some(&settings)).unwrap();
+    let mut b = Scene::new(&cell, Some(&settings)).unwrap();
+    let mut lim = SafetyLimits::default();
+    lim.normal.tcp_speed_mps = 0.25;
+    lim.reduced.tcp_speed_mps = 0.1;
+    a.set_with_limits(&[], &[], &[], Some(&lim), 0.0).unwrap();
+    b.set_json(
+        r#"{"format": "semsafe.scene/1", "arms": ["ur5e", "ur10e"], "objects": []}"#,
+        Some(r#"{"format": "semsafe.rules/1", "rules": [], "safety_limits": {"normal": {"tcp_speed_mps": 0.25}, "reduced": {"tcp_speed_mps": 0.1}}}"#),
+        0.0,
+    )
+    .unwrap();
+    let run = |scenes: Option<(&Scene, &Scene)>, reduced: bool| -> (f64, f64) {
+        let mut fa = Filter::new(&cell, Level::Velocity, None, &Environment::default()).unwrap();
+        let mut fb = Filter::new(&cell, Level::Velocity, None, &Environment::default()).unwrap();
+        if let Some((sa, sb)) = scenes {
+            fa.attach_scene(Some(sa), None).unwrap();
+            fb.attach_scene(Some(sb), None).unwrap();
+        }
+        fa.set_reduced_mode(reduced);
+        fb.set_reduced_mode(reduced);
+        let mut sim = Simulator::new(&cell, Actuation::Velocity, true).unwrap();
+        sim.set_state(&HOME, &[0.0; 12]).unwrap();
+        let (p0, r0) = sim.tcp_pose(0).unwrap();
+        let (p1, r1) = sim.tcp_pose(1).unwrap();
+        let targets = [target([p0[0], p0[1] + 0.35, p0[2] + 0.1], r0), target(p1, r1)];
+        let (mut q, mut qd, mut ua, mut ub) = ([0.0; 12], [0.0; 12], [0.0; 12], [0.0; 12]);
+        let (mut diff, mut axis, mut prev) = (0.0f64, 0.0f64, p0);
+        for _ in 0..600 {
+            sim.state(&mut q, &mut qd).unwrap();
+            fa.step(&q, &qd, &Nominal::Targets(&targets), None, &mut ua).unwrap();
+            fb.step(&q, &qd, &Nominal::Targets(&targets), None, &mut ub).unwrap();
+            diff = ua.iter().zip(ub.iter()).map(|(x, y)| (x - y).abs()).fold(diff, f64::max);
+            sim.set_command(&ua).unwrap();
+            sim.step(0.0).unwrap();
+            let (p, _) = sim.tcp_pose(0).unwrap();
+            axis = (0..3).map(|i| (p[i] - prev[i]).abs() / 0.002).fold(axis, f64::max);
+            prev = p;
+        }
+        (diff, axis)
+    };
+    let s3 = 1.0 / 3f64.sqrt();
+    let (_, free) = run(None, false);
+    assert!(free > 0.25 * s3 * 1.5, "{free}");
+    for (reduced, v) in [(false, 0.25), (true, 0.1)] {
+        let (diff, axis) = run(Some((&a, &b)), reduced);
+        println!("rust safety limits (reduced {reduced}): max |u_struct - u_json| {diff:e}, largest TCP velocity component {axis:.4} m/s");
+        assert_eq!(diff, 0.0);
+        assert!(axis <= v * s3 * 1.02 && axis > v * s3 * 0.95, "{axis}");
+    }
+    let mut f = Filter::new(&cell, Level::Velocity, None, &Environment::default()).unwrap();
+    f.attach_scene(Some(&a), None).unwrap();
+    let mut u = [0.0; 12];
+    for (offset, expect) in [(-20.0, 1), (20.0, 0)] {
+        let mut l = lim.clone();
+        l.triggers.push(TriggerPlane { normal: [0.0, 0.0, 2.0], offset, arm_mask: 1, name: Some("z".into()) });
+        a.set_with_limits(&[], &[], &[], Some(&l), 0.0).unwrap();
+        f.step(&HOME, &[0.0; 12], &Nominal::Hold, None, &mut u).unwrap();
+        assert_eq!(f.diagnostics().reduced_mode, expect);
+        assert_eq!(f.diagnostics().semantic_rows_dropped, 0);
+    }
+    let n = a.published_count();
+    let plane = TriggerPlane { normal: [1.0, 0.0, 0.0], offset: 0.0, arm_mask: sys::SEMSAFE_ALL_ARMS, name: None };
+    let mut bad: Vec<(SafetyLimits, i32)> = Vec::new();
+    let mut l = SafetyLimits::default();
+    l.normal.tcp_speed_mps = f64::NAN;
+    bad.push((l, sys::SEMSAFE_ERR_NOT_FINITE));
+    let mut l = SafetyLimits::default();
+    l.reduced.elbow_speed_mps = -1.0;
+    bad.push((l, sys::SEMSAFE_ERR_INVALID_ARGUMENT));
+    let mut l = SafetyLimits::default();
+    l.triggers = vec![TriggerPlane { arm_mask: 0, ..plane.clone() }];
+    bad.push((l, sys::SEMSAFE_ERR_INVALID_ARGUMENT));
+    let mut l = SafetyLimits::default();
+    l.triggers = vec![plane.clone(); 9];
+    bad.push((l, sys::SEMSAFE_ERR_CAPACITY));
+    for (l, status) in bad {
+        let e = a.set_with_limits(&[], &[], &[], Some(&l), 0.0).err().expect("must be rejected");
+        assert_eq!(e.status, status, "{}", e.message);
+        assert!(e.message.contains("safety_limits"), "{}", e.message);
+    }
+    assert_eq!(a.published_count(), n);
+}
