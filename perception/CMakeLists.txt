@@ -2,7 +2,7 @@
 find_package(PNG REQUIRED)
 
 add_library(semsafe_perception STATIC
-  src/io.cpp src/synth.cpp src/pipeline.cpp src/tracker.cpp src/eval.cpp)
+  src/io.cpp src/ply.cpp src/synth.cpp src/pipeline.cpp src/tracker.cpp src/eval.cpp)
 add_library(semsafe::perception ALIAS semsafe_perception)
 target_include_directories(semsafe_perception PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(semsafe_perception PUBLIC semsafe::core PRIVATE PNG::PNG nlohmann_json::nlohmann_json)

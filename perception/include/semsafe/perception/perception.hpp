@@ -23,6 +23,7 @@
 #include <random>
 #include <span>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "semsafe/geometry.hpp"
@@ -82,6 +83,37 @@ void write_png_rgb(const std::string& path, const RgbImage& img);
 void write_png_depth(const std::string& path, const DepthImage& img, double depth_scale);
 RgbImage read_png_rgb(const std::string& path);
 DepthImage read_png_depth(const std::string& path, double depth_scale);
+
+// ------------------------------------------------------------------------------------------
+// Point clouds (PLY): one cloud per camera, in that camera's ROS optical frame (metres), as RGB-D
+// drivers record them; the calibration's extrinsics place it in the cell. The pipeline consumes
+// it after projection into the camera's image (cloud_to_images), so PLY and PNG frames run the
+// same code.
+// ------------------------------------------------------------------------------------------
+struct PointCloud {
+  std::vector<std::array<float, 3>> xyz;          // NaN = no measurement (organised clouds)
+  std::vector<std::array<std::uint8_t, 3>> rgb;   // empty, or one colour per point
+};
+enum class PlyFormat { kAscii, kBinaryLittleEndian };
+// Reads ascii or binary_little_endian PLY: element "vertex" with float or double x, y, z and
+// optional uchar red, green, blue (other properties and elements are skipped; lists only after
+// the vertices). Throws semsafe::Error (kParse / kIo / kCapacity) naming the file and the problem:
+// no magic, no format / end_header, missing x/y/z, big-endian, truncated data, data beyond the
+// declared count.
+PointCloud parse_ply(std::string_view bytes, const std::string& origin = "<string>");
+PointCloud read_ply(const std::string& path);
+void write_ply(const std::string& path, const PointCloud& cloud, PlyFormat format, bool as_double = false);
+// The camera-frame cloud of a depth image (valid pixels only), with colours when given.
+PointCloud depth_to_cloud(const CameraInfo& cam, const DepthImage& depth, const RgbImage* colour);
+struct ProjectionStats {
+  int points = 0, projected = 0, occluded = 0, invalid = 0, behind = 0, outside = 0;
+};
+// Projects a camera-frame cloud into the camera (intrinsics + plumb_bob distortion; a z-buffer
+// keeps the nearest point per pixel): z-depth image and colour image (the cloud's colours, else
+// `fallback_colour`, else grey). Throws (kInvalidArgument) when no point lands in the image —
+// an empty or all-NaN cloud is a failed frame, as an all-invalid depth image is.
+ProjectionStats cloud_to_images(const PointCloud& cloud, const CameraInfo& cam, DepthImage& depth, RgbImage& colour,
+                                const RgbImage* fallback_colour = nullptr);
 
 // ------------------------------------------------------------------------------------------
 // Object classes of the synthetic world and the classifier, and their scene attributes
