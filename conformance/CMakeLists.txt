@@ -10,9 +10,15 @@ target_compile_options(semsafe_conformance_lib PRIVATE ${SEMSAFE_WARNING_FLAGS})
 target_link_libraries(semsafe-demo PRIVATE semsafe_conformance_lib)
 
 # --- semsafe-conformance ---------------------------------------------------------------------------
-# alloc_interposer.cpp replaces malloc & co. and operator new/delete in this executable only.
+# alloc_interposer.cpp replaces malloc & co. and operator new/delete in this executable only;
+# under AddressSanitizer (which owns them) the sanitizer's allocation hooks count instead.
 find_package(Threads REQUIRED)
-add_executable(semsafe-conformance conformance_main.cpp certificate.cpp alloc_interposer.cpp)
+if(CMAKE_CXX_FLAGS MATCHES "sanitize=address")
+  set(_alloc_counter alloc_hooks_sanitizer.cpp)
+else()
+  set(_alloc_counter alloc_interposer.cpp)
+endif()
+add_executable(semsafe-conformance conformance_main.cpp certificate.cpp ${_alloc_counter})
 target_link_libraries(semsafe-conformance PRIVATE semsafe_conformance_lib Threads::Threads nlohmann_json::nlohmann_json)
 target_compile_options(semsafe-conformance PRIVATE ${SEMSAFE_WARNING_FLAGS})
 target_compile_definitions(semsafe-conformance PRIVATE

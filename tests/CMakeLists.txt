@@ -6,7 +6,15 @@ find_package(GTest REQUIRED)
 find_package(benchmark QUIET)
 find_package(orocos_kdl QUIET)
 
-add_library(semsafe_test_support STATIC support/alloc_counter.cpp support/test_paths.cpp)
+# The allocation counter: a malloc/operator-new interposer normally; under AddressSanitizer (which
+# owns malloc and operator new) the same interface counts through the sanitizer's allocation hooks
+# (support/alloc_counter_sanitizer.cpp), so every zero-allocation test also runs in the ASan build.
+if(CMAKE_CXX_FLAGS MATCHES "sanitize=address")
+  set(SEMSAFE_ALLOC_COUNTER_SOURCE ${CMAKE_CURRENT_SOURCE_DIR}/support/alloc_counter_sanitizer.cpp)
+else()
+  set(SEMSAFE_ALLOC_COUNTER_SOURCE ${CMAKE_CURRENT_SOURCE_DIR}/support/alloc_counter.cpp)
+endif()
+add_library(semsafe_test_support STATIC ${SEMSAFE_ALLOC_COUNTER_SOURCE} support/test_paths.cpp)
 target_include_directories(semsafe_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/support)
 target_compile_definitions(semsafe_test_support PUBLIC
   SEMSAFE_TEST_MODELS_DIR="${PROJECT_SOURCE_DIR}/models"

@@ -16,14 +16,8 @@ set_tests_properties(test_capi_c PROPERTIES LABELS "capi" TIMEOUT 600)
 
 # The malloc interposer is linked into the executable so that it also counts what libsemsafe.so
 # allocates (its malloc calls resolve to the executable's definitions).
-# Under AddressSanitizer the interposer cannot work (ASan owns malloc and operator new): the same
-# counter interface is implemented with the sanitizer's allocation hooks instead
-# (alloc_counter_sanitizer.cpp), so the zero-allocation tests also run in the sanitizer build.
-if(CMAKE_CXX_FLAGS MATCHES "sanitize=address")
-  add_executable(test_capi test_capi.cpp alloc_counter_sanitizer.cpp)
-else()
-  add_executable(test_capi test_capi.cpp ${PROJECT_SOURCE_DIR}/tests/support/alloc_counter.cpp)
-endif()
+# Under AddressSanitizer the sanitizer-hook counter is used instead (tests/CMakeLists.txt).
+add_executable(test_capi test_capi.cpp ${SEMSAFE_ALLOC_COUNTER_SOURCE})
 target_include_directories(test_capi PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
 target_compile_options(test_capi PRIVATE ${SEMSAFE_WARNING_FLAGS})
 target_compile_definitions(test_capi PRIVATE SEMSAFE_TEST_MODELS_DIR="${_models}")
