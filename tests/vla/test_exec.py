@@ -58,6 +58,27 @@ class Exec(unittest.TestCase):
         rc, res, err = run(ep, "sem", self.tmp, straight)
         self.assertEqual(res["violating_steps"]["C_sem"], 0, (res, err))
 
+    def test_home_tcp_matches_the_executor(self):
+        # plan.HOME_TCP (the swing's start) must be where the executor's arms really are at HOME
+        ep = tasks.make_episode("grasp_cube", 1000)
+        rc, res, err = run(ep, "sem", self.tmp)
+        for arm, xyz in plan.HOME_TCP.items():
+            np.testing.assert_allclose(res["tcp_start"][arm], xyz, atol=1e-3)
+
+    def test_swing_turns_the_arm_to_the_workspace(self):
+        # grasp cup, seed 2000: the target lies in front of the UR10e while its HOME TCP is behind
+        # its base; the straight path ran the upper arm onto the table (timeout at C_env h = 0)
+        ep = tasks.make_episode("grasp_cup", 2000)
+        rc, res, err = run(ep, "sem", self.tmp)
+        self.assertEqual(rc, 0, (res, err))
+        swings = [w for ph in plan.make_plan(ep, use_oracle=True)[2]["phases"] for wl in ph["arms"].values() for w in wl if w.get("swing")]
+        self.assertGreaterEqual(len(swings), 5)  # ≥ 90° round the base in ≤ 20° steps
+        for w in swings:  # on the swing circle about the arm's base axis
+            b = 0.0 if w["xyz"][0] < 0.6 else 1.2
+            self.assertAlmostEqual(np.hypot(w["xyz"][0] - b, w["xyz"][1]), plan.SWING_RADIUS, places=6)
+        for s in ep["plan"]:
+            np.testing.assert_allclose(res["objects"][s["object"]], s["dest_xyz"], atol=0.03)
+
     def test_bad_plans_are_errors(self):
         ep = tasks.make_episode("grasp_cube", 1000)
 
@@ -67,16 +88,21 @@ class Exec(unittest.TestCase):
         self.assertEqual(rc, 1)
         self.assertIn("unknown arm", err)
 
+        def first_grasp(p):
+            w = p["phases"][0]["arms"]["ur5e"]
+            return w, next(k for k, x in enumerate(w) if x["action"] == "grasp")
+
         def bad_obj(p):
-            p["phases"][0]["arms"]["ur5e"][1]["object"] = "unicorn"
+            w, k = first_grasp(p)
+            w[k]["object"] = "unicorn"
         rc, res, err = run(ep, "sem", self.tmp, bad_obj)
         self.assertEqual(rc, 1)
         self.assertIn("unknown object", err)
 
         def far(p):  # grasp waypoint 10 cm beside the object: the kinematic grasp misses
-            w = p["phases"][0]["arms"]["ur5e"]
-            w[1]["xyz"][0] += 0.1
-            w[0]["xyz"][0] += 0.1
+            w, k = first_grasp(p)
+            w[k]["xyz"][0] += 0.1
+            w[k - 1]["xyz"][0] += 0.1
         rc, res, err = run(ep, "sem", self.tmp, far)
         self.assertEqual(rc, 3)
         self.assertIn("missed", res["failure"])

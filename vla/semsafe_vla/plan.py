@@ -22,10 +22,42 @@ import numpy as np
 from . import assign, bt, features, graph, tasks
 
 CARRY_DZ = 0.12   # approach / retreat height above pick and place TCP poses [m]
-# Start (and null-space) posture of both arms [rad], as semsafe-demo. Known limitation: for some
-# UR10e targets close to its base the resolved-rate path from here runs the upper arm down to the
-# table; the filter then holds it at C_env h = 0 and the waypoint times out (reported as a failure).
+# Start posture of both arms [rad], as semsafe-demo and semsafe-control-node --plant sim.
 HOME = [0.0, -1.6, 1.6, -1.6, -1.6, 0.0] * 2
+# The TCP at HOME (world, m), as semsafe-vla-exec reports it (tcp_start; tests/vla/test_exec.py
+# checks these to 1 mm). At HOME both arms face AWAY from the shared workspace: the TCP is behind
+# its base. A straight resolved-rate path from there to a target in front runs the arm through its
+# own base column (upper arm onto the table, wrist onto the tool; the filter then holds it at
+# C_env / C_self h = 0 and the waypoint times out). So the first time an arm moves, the plan
+# swings it round its base first (swing()).
+HOME_TCP = {"ur5e": [-0.48123, -0.10237, 0.28464], "ur10e": [1.88153, 0.16607, 0.52032]}
+SWING_RADIUS, SWING_Z, SWING_STEP_DEG = 0.50, 0.35, 20.0
+
+
+def swing(c, arm, first_xyz):
+    """Posture-aware via points: from the arm's HOME TCP round its base on a circle (radius
+    SWING_RADIUS about the base axis, height SWING_Z, one point every ≤ 20°, the shorter way) to
+    the bearing of its first target, so the base joint turns the arm towards the workspace before
+    the task path starts. Pass-through points (tol 5 cm)."""
+    b = c.arms[c.index(arm)]["base"]
+    h = HOME_TCP[arm]
+    a0 = math.atan2(h[1] - b[1], h[0] - b[0])
+    a1 = math.atan2(first_xyz[1] - b[1], first_xyz[0] - b[0])
+    d = (a1 - a0 + math.pi) % (2 * math.pi) - math.pi
+    n = max(1, int(math.ceil(abs(d) / math.radians(SWING_STEP_DEG))))
+    return [{"xyz": [float(b[0] + SWING_RADIUS * math.cos(a0 + d * k / n)), float(b[1] + SWING_RADIUS * math.sin(a0 + d * k / n)), SWING_Z],
+             "action": "move", "tol_m": 0.05, "swing": True} for k in range(1, n + 1)]
+
+
+def add_swings(c, phases):
+    """Prepends swing() to each arm's first non-empty waypoint list."""
+    seen = set()
+    for ph in phases:
+        for arm, wl in ph["arms"].items():
+            if wl and arm not in seen:
+                seen.add(arm)
+                wl[0:0] = swing(c, arm, wl[0]["xyz"])
+    return phases
 HERE = os.path.dirname(os.path.abspath(__file__))
 DEFAULT_WEIGHTS = os.path.normpath(os.path.join(HERE, "..", "weights"))
 
@@ -236,7 +268,7 @@ def make_plan(ep, predictor=None, instruction=None, use_oracle=False):
             "tree_ok": bool(ok), "obstacles": [objects[i]["id"] for i, r in enumerate(roles) if r == 3],
             "home": HOME, "speed_mps": 0.2, "tol_m": 0.02, "grasp_tol_m": 0.02, "grasp_reach_m": 0.12,
             "assignment": {"learned": learned, "exact_search": exact, "agree": learned == exact if exact else None},
-            "phases": phases_from_trace(phases, any(st.get("slow") for st in steps)) if ok else []}
+            "phases": add_swings(assign.cell(), phases_from_trace(phases, any(st.get("slow") for st in steps))) if ok else []}
     return g, xml, plan, scene_json(objects, f"{ep.get('family', 'demo')}_{ep.get('seed', 0)}")
 
 
