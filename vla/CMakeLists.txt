@@ -11,3 +11,8 @@ target_compile_features(semsafe_vla PUBLIC cxx_std_20)
 add_executable(semsafe-vla-exec src/exec.cpp)
 target_link_libraries(semsafe-vla-exec PRIVATE semsafe::core nlohmann_json::nlohmann_json)
 target_compile_options(semsafe-vla-exec PRIVATE ${SEMSAFE_WARNING_FLAGS})
+if(TARGET semsafe_dds)
+  # --dds: the plan runs through a semsafe-control-node over Cyclone DDS
+  target_link_libraries(semsafe-vla-exec PRIVATE semsafe_dds)
+  target_compile_definitions(semsafe-vla-exec PRIVATE SEMSAFE_VLA_HAVE_DDS=1)
+endif()
