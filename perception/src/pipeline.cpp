@@ -118,6 +118,11 @@ struct Perceiver::Impl {
   std::vector<Vec3> pts;
   std::vector<geometry::HalfSpace> hs;
   std::vector<Detection> out;
+  // Pixel-list buffers of the detection slots: kept across frames (also when fewer detections
+  // leave slots unused), each reserved for kPixelReserve entries, so they grow only for a
+  // cluster larger than any earlier one in that slot.
+  std::vector<std::vector<std::pair<int, int>>> pixel_pool;
+  static constexpr std::size_t kPixelReserve = 8192;
   std::uint64_t rng = 0x5eed;
 
   std::int32_t find_or_insert(std::uint64_t key) {
@@ -230,11 +235,14 @@ Perceiver::Perceiver(const Cell& cell, std::vector<CameraInfo> cameras, Classifi
   m.vox.resize(static_cast<std::size_t>(m.p.max_voxels));
   m.queue.reserve(static_cast<std::size_t>(m.p.max_voxels));
   m.members.reserve(static_cast<std::size_t>(m.p.max_voxels));
-  m.clusters.reserve(1024);
-  m.order.reserve(1024);
+  // every cluster has ≥ 1 voxel: max_voxels bounds both (so no frame can make them grow)
+  m.clusters.reserve(static_cast<std::size_t>(m.p.max_voxels));
+  m.order.reserve(static_cast<std::size_t>(m.p.max_voxels));
   m.pts.reserve(static_cast<std::size_t>(m.p.max_voxels));
   m.hs.reserve(64);
   m.out.reserve(static_cast<std::size_t>(m.p.max_clusters));
+  m.pixel_pool.resize(static_cast<std::size_t>(m.p.max_clusters));
+  for (auto& px : m.pixel_pool) px.reserve(Impl::kPixelReserve);
 }
 
 Perceiver::~Perceiver() = default;
@@ -244,11 +252,12 @@ const PipelineParams& Perceiver::params() const noexcept { return impl_->p; }
 const Classifier& Perceiver::classifier() const noexcept { return impl_->clf; }
 const semantics::Scene* Perceiver::task() const noexcept { return impl_->task ? &*impl_->task : nullptr; }
 
-const std::vector<Detection>& Perceiver::process(std::span<const CameraView> views, std::span<const Eigen::VectorXd> q) {
+int Perceiver::segment(std::span<const CameraView> views, std::span<const Eigen::VectorXd> q) {
   Impl& m = *impl_;
   const PipelineParams& P = m.p;
   const auto t0 = cpu_now();
   m.stats = FrameStats{};
+  m.order.clear();
   // ---- input checks (before touching any state: a bad frame changes nothing) ----
   if (views.size() != m.cams.size())
     throw Error(ErrorCode::kSizeMismatch, "process: " + std::to_string(views.size()) + " camera views for " + std::to_string(m.cams.size()) + " cameras");
@@ -473,9 +482,22 @@ const std::vector<Detection>& Perceiver::process(std::span<const CameraView> vie
     throw Error(ErrorCode::kCapacity, "process: " + std::to_string(m.order.size()) + " clusters exceed max_clusters " + std::to_string(P.max_clusters));
   m.stats.clusters = static_cast<int>(m.order.size());
   m.stats.t_segment_ms = ms_since(t1);
+  return m.stats.clusters;
+}
+
+const std::vector<Detection>& Perceiver::process(std::span<const CameraView> views, std::span<const Eigen::VectorXd> q) {
+  Impl& m = *impl_;
+  const PipelineParams& P = m.p;
+  const auto t0 = cpu_now();
+  segment(views, q);
+  const Vec3 best_n = m.stats.table_normal;
+  const double best_d = m.stats.table_offset;
   const auto t2 = cpu_now();
   // ---- per cluster: conservative hull, features, class ----
+  // the slots' pixel buffers go back to the pool before the resize and come out again after it
+  for (std::size_t k = 0; k < m.out.size(); ++k) std::swap(m.out[k].pixels, m.pixel_pool[k]);
   m.out.resize(m.order.size());
+  for (std::size_t k = 0; k < m.out.size(); ++k) std::swap(m.out[k].pixels, m.pixel_pool[k]);
   // Frame of the table: e3 = normal, e1/e2 in the plane.
   const Vec3 e3 = best_n;
   Vec3 ex = Vec3::UnitX() - e3.x() * e3;

@@ -11,8 +11,9 @@
 // Camera frames are ROS optical frames: +z forward, +x right, +y down. Depth is metric along +z
 // ("z-depth", as RGB-D drivers publish it); 0 or NaN = no measurement.
 // Set-up code allocates and throws semsafe::Error; Perceiver::process allocates nothing in its
-// point stages after the first frame (hull construction, classification and the Scene it returns
-// do allocate — they run at the ~5 Hz semantic rate, not in the control loop).
+// point stages (Perceiver::segment: measured 0) and, per detection, only inside the core's hull
+// construction (ConvexPolytope::from_half_spaces, ≈ 86 allocations); the Tracker and the Scene
+// allocate — they run at the ~5 Hz semantic rate, not in the control loop.
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
@@ -285,6 +286,11 @@ class Perceiver {
   // Throws semsafe::Error on bad input (size mismatches, wrong number of views, non-finite joint
   // values, no valid depth at all, no table found).
   const std::vector<Detection>& process(std::span<const CameraView> views, std::span<const Eigen::VectorXd> q);
+  // Stages 1–4 of process() alone (points → fusion → self-point removal → table → clusters):
+  // returns the number of kept clusters and fills stats() up to t_segment_ms. Same errors as
+  // process(). Allocates nothing (every buffer is sized at construction; measured with the
+  // allocation counter, tests/perception/alloc_test.cpp).
+  int segment(std::span<const CameraView> views, std::span<const Eigen::VectorXd> q);
   const FrameStats& stats() const noexcept;
   const std::vector<CameraInfo>& cameras() const noexcept;
   const PipelineParams& params() const noexcept;
