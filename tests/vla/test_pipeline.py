@@ -37,6 +37,78 @@ class Demos(unittest.TestCase):
             np.testing.assert_allclose(r["objects"][:, -1], d["objects"][:, -1], atol=0.02)
             self.assertGreater(r["hands"].shape[1], d["hands"].shape[1] * 0.9)  # slower robot
 
+    def test_start_layouts_respect_every_rule_margin(self):
+        """Over 80 seeds of every family: each manipulated object at its start and at each of its
+        destinations, and the tool (a disc of tasks.TOOL_RADIUS) at each grasp, keeps every built-in
+        rule's margin (values read from include/semsafe/rules.hpp) from every hazard. Reference:
+        dense boundary sampling of the true footprints (circles, yawed boxes), independent of the
+        generator's polygon distance."""
+        hdr = open(os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "include", "semsafe", "rules.hpp")).read()
+        import re
+        prm = {k: float(re.search(k + r"\s*=\s*([0-9.]+)", hdr).group(1)) for k in
+               ("spill_margin_m", "drop_margin_m", "hot_margin_m", "sharp_margin_m", "human_margin_m")}
+        held_rules = [("liquid", "electronic", prm["spill_margin_m"]), ("liquid", "container", prm["spill_margin_m"]),
+                      ("liquid", "food", prm["spill_margin_m"]), ("dense", "fragile", prm["drop_margin_m"]),
+                      (None, "hot", prm["hot_margin_m"]), (None, "human", prm["human_margin_m"])]
+        tool_rules = [("hot", prm["hot_margin_m"]), ("sharp", prm["sharp_margin_m"]), ("human", prm["human_margin_m"])]
+
+        def boundary(o, xy, n=160):  # spacing ≤ 7 mm on the largest footprint (laptop): error ≤ 3.5 mm
+            c = np.asarray(xy[:2], float)
+            if o["shape"] == "cylinder":
+                a = np.linspace(0, 2 * np.pi, n, endpoint=False)
+                return c + o["size"][0] / 2 * np.stack([np.cos(a), np.sin(a)], 1)
+            hx, hy = o["size"][0] / 2, o["size"][1] / 2
+            t = np.linspace(-1, 1, n // 4)
+            loc = np.concatenate([np.stack([t * hx, -hy + 0 * t], 1), np.stack([t * hx, hy + 0 * t], 1),
+                                  np.stack([-hx + 0 * t, t * hy], 1), np.stack([hx + 0 * t, t * hy], 1)])
+            y = o.get("yaw", 0.0)
+            R = np.array([[np.cos(y), -np.sin(y)], [np.sin(y), np.cos(y)]])
+            return c + loc @ R.T
+
+        def inside(o, xy, pts):
+            d = pts - np.asarray(xy[:2], float)
+            if o["shape"] == "cylinder":
+                return np.linalg.norm(d, axis=1) < o["size"][0] / 2
+            y = o.get("yaw", 0.0)
+            lx, ly = d @ np.array([np.cos(y), np.sin(y)]), d @ np.array([-np.sin(y), np.cos(y)])
+            return (np.abs(lx) < o["size"][0] / 2) & (np.abs(ly) < o["size"][1] / 2)
+
+        def dist(a, pa, b, pb):
+            A, B = boundary(a, pa), boundary(b, pb)
+            if inside(b, pb, A).any() or inside(a, pa, B).any():
+                return 0.0
+            return float(np.min(np.linalg.norm(A[:, None] - B[None], axis=2)))
+
+        checked = 0
+        for f in tasks.FAMILIES:
+            for seed in range(80):
+                objs, subs = tasks.admissible_layout(f, np.random.default_rng([tasks.FAMILIES.index(f), seed]))
+                by = {o["id"]: o for o in objs}
+                for oid in {s[0] for s in subs}:
+                    o = by[oid]
+                    poses = [o["xyz"]] + [d for (x, _, d, _) in subs if x == oid]
+                    for h in objs:
+                        if h["id"] == oid:
+                            continue
+                        for ha, oa, m in held_rules:
+                            if oa in h["attributes"] and (ha is None or ha in o["attributes"]):
+                                for p in poses:
+                                    checked += 1
+                                    self.assertGreaterEqual(dist(o, p, h, h["xyz"]), m, (f, seed, oid, h["id"], p))
+                        for oa, m in tool_rules:
+                            if oa in h["attributes"]:
+                                tool = dict(shape="cylinder", size=[2 * tasks.TOOL_RADIUS] * 3)
+                                checked += 1
+                                self.assertGreaterEqual(dist(tool, o["xyz"], h, h["xyz"]), m, (f, seed, oid, h["id"]))
+        self.assertGreater(checked, 800)
+        # the episodes are built on exactly these layouts
+        ep = tasks.make_episode("pour_water", 7)
+        objs, _ = tasks.admissible_layout("pour_water", np.random.default_rng([tasks.FAMILIES.index("pour_water"), 7]))
+        self.assertEqual([o["xyz"] for o in ep["objects"]], [o["xyz"] for o in objs])
+        # and the rejection is needed: without it some pour-water layouts break the spill margin
+        raw = [tasks._sample_layout("pour_water", np.random.default_rng([8, s])) for s in range(100)]
+        self.assertTrue(any(not tasks.layout_ok(o, s) for o, s in raw))
+
     def test_seeded_variation_and_paraphrases(self):
         a, b = tasks.make_episode("grasp_cube", 1), tasks.make_episode("grasp_cube", 2)
         self.assertNotEqual(a["objects"][0]["xyz"], b["objects"][0]["xyz"])

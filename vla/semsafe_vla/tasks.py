@@ -416,11 +416,101 @@ def synthesize(ep, style="human", seed=0):
     return dict(t=np.arange(T) * DT, hands=hands, objects=obj_xyz, tilt=tilt, labels=labels, holder=holder)
 
 
+# ------------------------------------------------------------------------------------------
+# Start-layout admissibility: every built-in rule's margin holds at the start layout
+# ------------------------------------------------------------------------------------------
+# The built-in rule base (src/semantics/rules.cpp, builtin_rules) and its margins: held-object
+# rules (not_above: the held object outside the vertical prism over the hazard's footprint
+# inflated by the margin; keep_out: outside the hazard inflated by the margin) and tool rules
+# (keep_out). Checked with horizontal footprint distances, a lower bound of the 3-D distance, so
+# a layout that passes here also passes the 3-D rules.
+RULE_MARGINS = {  # (attribute of the held object or None for any / the tool, hazard attribute) → margin [m]
+    ("liquid", "electronic"): 0.05, ("liquid", "container"): 0.05, ("liquid", "food"): 0.05,
+    ("dense", "fragile"): 0.05, (None, "hot"): 0.15, (None, "human"): 0.10,
+}
+TOOL_MARGINS = {"hot": 0.15, "sharp": 0.05, "human": 0.10}
+TOOL_RADIUS = 0.06    # horizontal reach of the fingers around a grasped object's centre [m]
+LAYOUT_SLACK = 0.01   # extra clearance demanded beyond each margin [m]
+
+
+def footprint(o, xy=None):
+    """The object's footprint on the table as a convex polygon (N, 2), counter-clockwise; a
+    cylinder becomes the circumscribed 16-gon (conservative)."""
+    c = np.asarray(o["xyz"][:2] if xy is None else xy[:2], float)
+    if o["shape"] == "cylinder":
+        r = o["size"][0] / 2.0 / math.cos(math.pi / 16)
+        a = np.arange(16) * 2 * math.pi / 16
+        return c + r * np.stack([np.cos(a), np.sin(a)], 1)
+    hx, hy = o["size"][0] / 2.0, o["size"][1] / 2.0
+    cy, sy = math.cos(o.get("yaw", 0.0)), math.sin(o.get("yaw", 0.0))
+    R = np.array([[cy, -sy], [sy, cy]])
+    return c + np.array([[-hx, -hy], [hx, -hy], [hx, hy], [-hx, hy]]) @ R.T
+
+
+def _seg_dist(p, a, b):
+    ab = b - a
+    t = np.clip(np.dot(p - a, ab) / max(np.dot(ab, ab), 1e-18), 0.0, 1.0)
+    return float(np.linalg.norm(p - (a + t * ab)))
+
+
+def polygon_distance(P, Q):
+    """Distance between two convex polygons (0 when they overlap)."""
+    sep = False  # separating-axis test on the edge normals
+    for A, B in ((P, Q), (Q, P)):
+        for i in range(len(A)):
+            e = A[(i + 1) % len(A)] - A[i]
+            n = np.array([e[1], -e[0]])
+            if np.min((B - A[i]) @ n) > 0 and np.max((A - A[i]) @ n) <= 1e-12:
+                sep = True
+    if not sep:
+        return 0.0
+    d = min(_seg_dist(p, B[i], B[(i + 1) % len(B)]) for A, B in ((P, Q), (Q, P)) for p in A for i in range(len(B)))
+    return d
+
+
+def layout_clearances(objs, subs):
+    """Every (rule, subject, hazard, clearance, margin) the built-in rules impose on the layout: each
+    manipulated object at its start and at each of its destinations against every hazard object,
+    and the tool (a disc of TOOL_RADIUS around the object) at each grasp. clearance ≥ margin +
+    LAYOUT_SLACK is admissible."""
+    by_id = {o["id"]: o for o in objs}
+    out = []
+    for oid in dict.fromkeys(s[0] for s in subs):
+        o = by_id[oid]
+        poses = [o["xyz"]] + [d for (x, _, d, kind) in subs if x == oid]
+        for h in objs:
+            if h["id"] == oid:
+                continue
+            for (ha, oa), m in RULE_MARGINS.items():
+                if oa in h["attributes"] and (ha is None or ha in o["attributes"]):
+                    for k, p in enumerate(poses):
+                        out.append((f"held {oa} rule", oid + ("@start" if k == 0 else f"@dest{k}"), h["id"],
+                                    polygon_distance(footprint(o, p), footprint(h)), m))
+            for oa, m in TOOL_MARGINS.items():
+                if oa in h["attributes"]:
+                    tool = dict(shape="cylinder", size=[2 * TOOL_RADIUS] * 3, xyz=o["xyz"])
+                    out.append((f"tool {oa} rule", oid + "@grasp", h["id"], polygon_distance(footprint(tool), footprint(h)), m))
+    return out
+
+
+def layout_ok(objs, subs):
+    return all(c >= m + LAYOUT_SLACK for (_, _, _, c, m) in layout_clearances(objs, subs))
+
+
+def admissible_layout(family, rng):
+    """Rejection sampling: a layout whose rule margins do not all hold (layout_ok) is drawn again."""
+    for _ in range(1000):
+        objs, subs = _sample_layout(family, rng)
+        if layout_ok(objs, subs):
+            return objs, subs
+    raise RuntimeError(f"{family}: no admissible layout in 1000 draws")
+
+
 def make_episode(family, seed):
     """One seeded episode: scene, ground-truth plan (arms from the exact search), demo, robot run, instruction."""
     from . import assign
     rng = np.random.default_rng([FAMILIES.index(family), seed])
-    objs, subs = _sample_layout(family, rng)
+    objs, subs = admissible_layout(family, rng)
     plan = []
     for k, (oid, did, dxyz, kind) in enumerate(subs):
         s = dict(object=oid, dest=did, dest_xyz=[float(v) for v in dxyz], kind=kind)
