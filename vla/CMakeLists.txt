@@ -1,12 +1,17 @@
 # vla/ — the GF-VLA reference client: Eigen inference of the trained planner (semsafe_vla) and the
 # filter-in-the-loop plan executor (semsafe-vla-exec). The Python side (training, planning CLI)
 # lives in vla/semsafe_vla and needs no build.
-add_library(semsafe_vla STATIC src/planner.cpp)
+add_library(semsafe_vla STATIC src/planner.cpp src/features.cpp)
 add_library(semsafe::vla ALIAS semsafe_vla)
 target_include_directories(semsafe_vla PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(semsafe_vla PUBLIC Eigen3::Eigen PRIVATE nlohmann_json::nlohmann_json)
+target_link_libraries(semsafe_vla PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json)
 target_compile_options(semsafe_vla PRIVATE ${SEMSAFE_WARNING_FLAGS})
 target_compile_features(semsafe_vla PUBLIC cxx_std_20)
+
+add_executable(semsafe-vla-graph-plan src/plan_main.cpp)
+target_link_libraries(semsafe-vla-graph-plan PRIVATE semsafe_vla nlohmann_json::nlohmann_json)
+target_compile_options(semsafe-vla-graph-plan PRIVATE ${SEMSAFE_WARNING_FLAGS})
+target_compile_definitions(semsafe-vla-graph-plan PRIVATE SEMSAFE_VLA_MODELS_DIR="${PROJECT_SOURCE_DIR}/models")
 
 add_executable(semsafe-vla-exec src/exec.cpp)
 target_link_libraries(semsafe-vla-exec PRIVATE semsafe::core nlohmann_json::nlohmann_json)

@@ -10,7 +10,9 @@ if(SEMSAFE_VLA_PYTHON)
   add_test(NAME vla_models COMMAND ${SEMSAFE_VLA_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_models.py)
   add_test(NAME vla_exec COMMAND ${SEMSAFE_VLA_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_exec.py
            $<TARGET_FILE:semsafe-vla-exec> ${PROJECT_SOURCE_DIR}/models)
-  set_tests_properties(vla_pipeline vla_models vla_exec PROPERTIES LABELS "vla" TIMEOUT 600 SKIP_RETURN_CODE 77)
+  add_test(NAME vla_features COMMAND ${SEMSAFE_VLA_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_features.py
+           $<TARGET_FILE:semsafe-vla-graph-plan> ${PROJECT_SOURCE_DIR}/models)
+  set_tests_properties(vla_pipeline vla_models vla_exec vla_features PROPERTIES LABELS "vla" TIMEOUT 600 SKIP_RETURN_CODE 77)
   if(TARGET semsafe-control-node)
     # the plan over DDS through a running control node (src/dds, --plant sim) vs the direct mode
     add_test(NAME vla_exec_dds COMMAND ${SEMSAFE_VLA_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_exec_dds.py
