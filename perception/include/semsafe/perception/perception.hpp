@@ -176,6 +176,15 @@ struct RenderOutput {
 // directional light. Deterministic.
 RenderOutput render(const SynthWorld& world, const CameraInfo& cam, const Iso3& world_T_camera);
 
+// Peer renderer (optional, built with Debian's MuJoCo 2.2 + EGL): the same world as a generated
+// MuJoCo model (objects as meshes — MuJoCo's convex hull of their vertices —, link capsules, the
+// table slab, the floor), rendered offscreen in a surfaceless Mesa EGL context; the depth buffer
+// converted to z-depth (min/max_depth applied as by render()). Needs fx == fy and a centred
+// principal point (MuJoCo cameras). Throws semsafe::Error: kIo with the EGL/MuJoCo reason when no
+// context can be made ("render_depth_mujoco: EGL: ..."), kInvalidArgument when not built.
+bool mujoco_renderer_built() noexcept;
+DepthImage render_depth_mujoco(const SynthWorld& world, const CameraInfo& cam, const Iso3& world_T_camera);
+
 // Short-range stereo depth noise: z += N(0, (sigma_per_m2·z²)²) (per pixel, plus a per-pixel
 // sub-pixel disparity quantisation is not modelled); pixels whose 4-neighbourhood spans a depth
 // step > edge_step are dropped with probability edge_dropout, others with random_dropout; colour
