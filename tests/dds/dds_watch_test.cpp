@@ -252,7 +252,7 @@ TEST(DdsWatch, LiveFeedKeepsTheCaptureStampAndPausesWhenStale) {
   ASSERT_TRUE(rd.wait_for([&] { return true; }, 1.0));
   rd.poll();
   const std::int64_t good_mtime = mtime_ns(scene);
-  EXPECT_LT(feed_gap, 0.35);  // 10 Hz plus reloads: no pause while the feed is alive
+  EXPECT_LT(feed_gap, 0.55);  // 10 Hz plus reloads: no pause while the feed is alive (slack for a loaded machine)
   EXPECT_EQ(rd.last().stamp_ns, good_mtime);  // capture time = the good file's mtime
 
   // corrupt file: the last good scene stays, with its original stamp
@@ -302,7 +302,7 @@ TEST(DdsWatch, PerceptionStreamToSemanticToControlNode) {
   Process control({SEMSAFE_CONTROL_NODE, "--plant", "sim", "--level", "velocity", "--domain", std::to_string(domain), "--scene-max-age", "0.5"},
                   dir + "/control");
   Process semantic({SEMSAFE_SEMANTIC_NODE, "--scene", scene, "--rules", rules, "--domain", std::to_string(domain), "--rate", "5",
-                    "--max-file-age", "1.5"},
+                    "--max-file-age", "3"},
                    dir + "/semantic");
   ASSERT_TRUE(obs.wait_for([&] { return obs.status().seen && !obs.status().stale && obs.status().scene_sequence > 0; }, 20.0))
       << "no fresh scene reached the control node\n" << control.err() << semantic.err() << perceive.err();
@@ -329,11 +329,12 @@ TEST(DdsWatch, PerceptionStreamToSemanticToControlNode) {
   EXPECT_EQ(obs.status().scenes_rejected, 0u);
 
   // perception dies: the file ages, the semantic node pauses, the control node goes stale
+  // (max file age 3 s: a frame takes ≈ 0.3 s of CPU here, several times that on a loaded CI machine)
   perceive.stop(SIGKILL);
   const auto killed = Clock::now();
-  ASSERT_TRUE(obs.wait_for([&] { return obs.status().stale; }, 5.0)) << "control node not stale after perception died\n" << semantic.err();
+  ASSERT_TRUE(obs.wait_for([&] { return obs.status().stale; }, 8.0)) << "control node not stale after perception died\n" << semantic.err();
   const double to_stale = since(killed);
-  std::printf("[chain] perception killed → control node stale after %.2f s (file max age 1.5 s + scene max age 0.5 s)\n", to_stale);
+  std::printf("[chain] perception killed → control node stale after %.2f s (file max age 3 s + scene max age 0.5 s)\n", to_stale);
   EXPECT_GT(to_stale, 0.5);
 
   EXPECT_EQ(semantic.stop(SIGTERM), 0);
