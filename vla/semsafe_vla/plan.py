@@ -94,6 +94,7 @@ class Predictor:
         with torch.no_grad():
             vid = self.vs.pooled(v, self.text([ids])).double()
             f, r, a = self.net([ids], X, torch.ones(1, X.shape[1], dtype=torch.bool), vid)
+        self.last_video = vid[0].tolist()  # the frozen video feature h̄ (written as video_feature.json)
         return (tasks.FAMILIES[int(f[0].argmax())], r[0].argmax(1).numpy().tolist(), a[0].argmax(1).numpy().tolist())
 
 
@@ -325,6 +326,9 @@ def main(argv=None):
         pred = None if a.oracle else Predictor(a.weights, a.no_graph)
         g, xml, plan, scene = make_plan(ep, pred, a.instruction, a.oracle)
         write_plan(a.out, g, xml, plan, scene)
+        if pred is not None:  # for the C++ planner: semsafe-vla-graph-plan graph.json --video video_feature.json
+            with open(os.path.join(a.out, "video_feature.json"), "w") as f:
+                json.dump(pred.last_video, f)
     except (OSError, ValueError, KeyError) as e:
         print(f"semsafe-plan: error: {e}", file=sys.stderr)
         return 1
