@@ -364,6 +364,12 @@ semsafe::FilterSettings convert(const semsafe_filter_settings_t& in) {
     if (in.max_semantic_rows < 0) fail(SEMSAFE_ERR_INVALID_ARGUMENT, "settings.max_semantic_rows must be >= 0");
     s.max_semantic_rows = in.max_semantic_rows;
   }
+  if (SEMSAFE_HAS_FIELD(semsafe_filter_settings_t, size, semantic_speed_robustness)) {
+    if (!std::isfinite(in.semantic_speed_robustness)) fail(SEMSAFE_ERR_NOT_FINITE, "settings.semantic_speed_robustness is not finite");
+    if (!(in.semantic_speed_robustness >= 0 && in.semantic_speed_robustness <= 0.5))
+      fail(SEMSAFE_ERR_INVALID_ARGUMENT, "settings.semantic_speed_robustness must be in [0, 0.5]");
+    s.semantic_speed_robustness = in.semantic_speed_robustness;
+  }
   return s;
 }
 
@@ -399,6 +405,7 @@ semsafe_filter_settings_t to_c(const semsafe::FilterSettings& s, std::size_t max
   out.speed_blend_per_m = s.speed_blend_per_m;
   out.semantic_robustness_m = s.semantic_robustness_m;
   out.max_semantic_rows = s.max_semantic_rows;
+  out.semantic_speed_robustness = s.semantic_speed_robustness;
   return out;
 }
 

@@ -2,8 +2,10 @@
  *
  * Loads the dual-arm cell, creates a torque-level filter with one static obstacle, and runs it at
  * 500 Hz on the semsafe simulator while each arm's nominal target is the other arm's TCP (an
- * unsafe nominal: the filter has to keep the arms apart). Prints min h per category and the
- * active constraints at the closest approach.
+ * unsafe nominal: the filter has to keep the arms apart). A semantic scene given as plain structs
+ * (no JSON) adds a hot space heater standing between the arms — the built-in rule base keeps both
+ * tools clear of it — and a UR-style TCP speed limit. Prints min h per category and the active
+ * constraints at the closest approach; exits 1 if any barrier went negative.
  *
  *   c_filter_loop [cell.json] [steps]
  *
@@ -37,6 +39,10 @@ int main(int argc, char** argv) {
   semsafe_nominal_t nominal;
   semsafe_task_target_t targets[2];
   semsafe_diagnostics_t diag;
+  semsafe_scene_t* scene = NULL;
+  semsafe_scene_object_t heater;
+  semsafe_safety_limits_t limits;
+  semsafe_scene_desc_t desc;
   double q[MAX_DOF], qd[MAX_DOF], command[MAX_DOF];
   double p0[3], p1[3], R0[9], R1[9];
   double min_h[SEMSAFE_CATEGORY_COUNT] = {INFINITY, INFINITY, INFINITY, INFINITY};
@@ -89,6 +95,35 @@ int main(int argc, char** argv) {
   semsafe_sim_set_state(sim, q, qd, n);
   semsafe_sim_tcp_pose(sim, 0, p0, R0);
   semsafe_sim_tcp_pose(sim, 1, p1, R1);
+  /* The semantic scene: a hot heater column (12 × 12 cm, up to 5 cm below the TCPs' mean height)
+   * at the midpoint of the two TCPs, and TCP speed ≤ 0.5 m/s (reduced: 0.25). Published once here;
+   * a perception thread would call semsafe_scene_set again at ~5 Hz while the loop runs. */
+  st = semsafe_scene_create(cell, NULL, &scene, err, sizeof err);
+  if (st != SEMSAFE_OK) {
+    rc = fail("create scene", st, err);
+    goto done;
+  }
+  semsafe_scene_object_default(&heater, "space_heater");
+  heater.attributes = SEMSAFE_ATTR_HOT;
+  heater.box_size[0] = 0.12;
+  heater.box_size[1] = 0.12;
+  heater.box_size[2] = 0.5 * (p0[2] + p1[2]) - 0.05;
+  heater.position[0] = 0.5 * (p0[0] + p1[0]);
+  heater.position[1] = 0.5 * (p0[1] + p1[1]);
+  heater.position[2] = 0.5 * heater.box_size[2];
+  semsafe_safety_limits_default(&limits);
+  limits.normal.tcp_speed_mps = 0.5;
+  limits.reduced.tcp_speed_mps = 0.25;
+  semsafe_scene_desc_default(&desc);
+  desc.objects = &heater;
+  desc.object_count = 1;
+  desc.safety_limits = &limits;
+  st = semsafe_scene_set(scene, &desc);
+  if (st == SEMSAFE_OK) st = semsafe_filter_attach_scene(filter, scene, NULL);
+  if (st != SEMSAFE_OK) {
+    rc = fail("scene", st, semsafe_scene_last_error(scene));
+    goto done;
+  }
   semsafe_task_target_set(&targets[0], p1, R0); /* UR5e: go where the UR10e's TCP is */
   semsafe_task_target_set(&targets[1], p0, R1); /* UR10e: go where the UR5e's TCP is */
   semsafe_nominal_default(&nominal);
@@ -116,15 +151,17 @@ int main(int argc, char** argv) {
     semsafe_sim_set_command(sim, command, n);
     semsafe_sim_step(sim, 0.0);
   }
-  printf("%d steps: min h  C_lim %.4f  C_self %.4f  C_env %.4f; %d steps modified; worst step %.0f us\n", k, min_h[0],
-         min_h[1], min_h[2], modified, 1e6 * worst_time);
-  if (rc == 0 && (min_h[0] < -1e-6 || min_h[1] < -1e-6 || min_h[2] < -1e-6)) {
+  printf("%d steps: min h  C_lim %.4f  C_self %.4f  C_env %.4f  C_sem %.4f (%d C_sem rows, %d dropped); %d steps modified; "
+         "worst step %.0f us\n",
+         k, min_h[0], min_h[1], min_h[2], min_h[3], diag.semantic_rows, diag.semantic_rows_dropped, modified, 1e6 * worst_time);
+  if (rc == 0 && (min_h[0] < -1e-6 || min_h[1] < -1e-6 || min_h[2] < -1e-6 || min_h[3] < -1e-6 || diag.scene_attached != 1)) {
     fprintf(stderr, "a barrier was violated\n");
     rc = 1;
   }
 done:
   semsafe_sim_destroy(sim);
-  semsafe_filter_destroy(filter);
+  semsafe_filter_destroy(filter); /* releases the scene first */
+  semsafe_scene_destroy(scene);
   semsafe_cell_destroy(cell);
   return rc;
 }

@@ -96,6 +96,14 @@ struct FilterSettings {
   // the sampled-data and linearisation errors of a sustained push (~0.3 mm at 500 Hz) stay on the
   // safe side; h in the diagnostics is the rule's own value.
   double semantic_robustness_m = 1e-3;
+  // Torque level: C_sem speed rows (speed_near, TCP/elbow speed and momentum limits) act this
+  // fraction of their bound below it. Γ is held over the period while the Jacobian keeps turning,
+  // so a row held active drifts (≈ jerk·T/2, which grows with the speed itself), and the first-
+  // order class-K term settles that drift at −drift/γ (measured: −0.39 mm/s = 0.13 % of the
+  // bound at γ = 5, 500 Hz, the TCP at its 0.5 m/s limit while a joint sits at its velocity
+  // limit); the velocity level needs no margin (its rows are exact in q̇). h in the diagnostics
+  // is the rule's own value.
+  double semantic_speed_robustness = 0.01;
   // UR-style reduced mode switch (operator or safety input): when true every arm uses the scene's
   // reduced limit set. May be changed between steps (settings()), no new set-up needed.
   bool reduced_mode = false;

@@ -759,8 +759,9 @@ struct CellFilter::Impl {
         rows.A.row(row) = -grad.transpose();
         rows.b[row] = -v_allow;
       } else {
-        // ḣ = −sign·ṡ_axis = −grad M⁻¹(Γ − nle) − sign·(Σ wᵢ J̇q̇ᵢ)_axis ≥ −γ h
-        double rhs = -ck.gamma * h + sign * acc_bias[axis] - v_allow_rate;
+        // ḣ = −sign·ṡ_axis = −grad M⁻¹(Γ − nle) − sign·(Σ wᵢ J̇q̇ᵢ)_axis ≥ −γ (h − ε v_allow): the row
+        // acts the fraction ε = semantic_speed_robustness of the bound inside it
+        double rhs = -ck.gamma * (h - s.semantic_speed_robustness * v_allow) + sign * acc_bias[axis] - v_allow_rate;
         const double* g = grad.data() + a.offset;
         for (int c = 0; c < a.dof; ++c) {
           double acc = 0.0;

@@ -77,7 +77,7 @@ add_executable(c_filter_loop ${PROJECT_SOURCE_DIR}/examples/c_filter_loop.c)
 set_target_properties(c_filter_loop PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
 target_compile_options(c_filter_loop PRIVATE ${SEMSAFE_WARNING_FLAGS})
 target_link_libraries(c_filter_loop PRIVATE semsafe m)
-add_test(NAME example_c_filter_loop COMMAND c_filter_loop ${_models}/cells/dual_ur.json 500)
+add_test(NAME example_c_filter_loop COMMAND c_filter_loop ${_models}/cells/dual_ur.json 1500)
 set_tests_properties(example_c_filter_loop PROPERTIES LABELS "capi;examples" TIMEOUT 600)
 
 if(EXISTS ${SEMSAFE_PYTHON})

@@ -1127,6 +1127,88 @@ static void test_semantic_rows_dropped(const semsafe_cell_t* cell) {
   semsafe_scene_destroy(s2);
 }
 
+/* Torque level, TCP speed limit 0.5 m/s while each arm's nominal goes to the other's TCP around a
+ * hot column (the scenario of examples/c_filter_loop.c): with Γ held over the period, a speed row
+ * held active drifts, and without a margin the class-K term settles it below zero (measured
+ * −0.39 mm/s). semantic_speed_robustness (default 1 % of the bound) keeps it ≥ 0; 0 shows the drift. */
+static double torque_speed_limit_run(const semsafe_cell_t* cell, double robustness) {
+  semsafe_filter_settings_t fs;
+  semsafe_filter_t* f = NULL;
+  semsafe_sim_t* sim = NULL;
+  semsafe_scene_t* scene = NULL;
+  semsafe_scene_object_t heater;
+  semsafe_safety_limits_t lim;
+  semsafe_scene_desc_t d;
+  semsafe_nominal_t nom;
+  semsafe_task_target_t t[2];
+  semsafe_diagnostics_t dg;
+  double q[N], qd[N], u[N], p0[3], R0[9], p1[3], R1[9], min_sem = 1e9;
+  char err[256];
+  int k;
+  semsafe_filter_settings_default(&fs);
+  CHECK(fs.semantic_speed_robustness == 0.01);
+  fs.semantic_speed_robustness = 0.6; /* out of [0, 0.5] */
+  CHECK_STATUS(semsafe_filter_create(cell, SEMSAFE_LEVEL_TORQUE, &fs, NULL, &f, err, sizeof err), SEMSAFE_ERR_INVALID_ARGUMENT);
+  CHECK(f == NULL && strstr(err, "semantic_speed_robustness") != NULL);
+  fs.semantic_speed_robustness = NAN;
+  CHECK_STATUS(semsafe_filter_create(cell, SEMSAFE_LEVEL_TORQUE, &fs, NULL, &f, err, sizeof err), SEMSAFE_ERR_NOT_FINITE);
+  fs.semantic_speed_robustness = robustness;
+  CHECK_STATUS(semsafe_filter_create(cell, SEMSAFE_LEVEL_TORQUE, &fs, NULL, &f, err, sizeof err), SEMSAFE_OK);
+  CHECK_STATUS(semsafe_sim_create(cell, NULL, &sim, err, sizeof err), SEMSAFE_OK);
+  CHECK_STATUS(semsafe_scene_create(cell, NULL, &scene, err, sizeof err), SEMSAFE_OK);
+  if (f == NULL || sim == NULL || scene == NULL) return -1e9;
+  memcpy(q, kHome, sizeof q);
+  memset(qd, 0, sizeof qd);
+  CHECK_STATUS(semsafe_sim_set_state(sim, q, qd, N), SEMSAFE_OK);
+  CHECK_STATUS(semsafe_sim_tcp_pose(sim, 0, p0, R0), SEMSAFE_OK);
+  CHECK_STATUS(semsafe_sim_tcp_pose(sim, 1, p1, R1), SEMSAFE_OK);
+  semsafe_scene_object_default(&heater, "space_heater");
+  heater.attributes = SEMSAFE_ATTR_HOT;
+  heater.box_size[0] = heater.box_size[1] = 0.12;
+  heater.box_size[2] = 0.5 * (p0[2] + p1[2]) - 0.05;
+  heater.position[0] = 0.5 * (p0[0] + p1[0]);
+  heater.position[1] = 0.5 * (p0[1] + p1[1]);
+  heater.position[2] = 0.5 * heater.box_size[2];
+  semsafe_safety_limits_default(&lim);
+  lim.normal.tcp_speed_mps = 0.5;
+  semsafe_scene_desc_default(&d);
+  d.objects = &heater;
+  d.object_count = 1;
+  d.safety_limits = &lim;
+  CHECK_STATUS(semsafe_scene_set(scene, &d), SEMSAFE_OK);
+  CHECK_STATUS(semsafe_filter_attach_scene(f, scene, NULL), SEMSAFE_OK);
+  semsafe_task_target_set(&t[0], p1, R0);
+  semsafe_task_target_set(&t[1], p0, R1);
+  semsafe_nominal_default(&nom);
+  nom.targets = t;
+  nom.target_count = 2;
+  dg.struct_size = sizeof dg;
+  for (k = 0; k < 1500; ++k) {
+    CHECK_STATUS(semsafe_sim_get_state(sim, q, qd, N), SEMSAFE_OK);
+    if (semsafe_filter_step(f, q, qd, N, &nom, u, N) != SEMSAFE_OK) {
+      ++g_failures;
+      fprintf(stderr, "torque speed-limit run step %d: %s\n", k, semsafe_filter_last_error(f));
+      break;
+    }
+    CHECK_STATUS(semsafe_filter_get_diagnostics(f, &dg), SEMSAFE_OK);
+    if (dg.h_min[SEMSAFE_CATEGORY_SEMANTIC] < min_sem) min_sem = dg.h_min[SEMSAFE_CATEGORY_SEMANTIC];
+    CHECK_STATUS(semsafe_sim_set_command(sim, u, N), SEMSAFE_OK);
+    CHECK_STATUS(semsafe_sim_step(sim, 0.0), SEMSAFE_OK);
+  }
+  semsafe_filter_destroy(f);
+  semsafe_scene_destroy(scene);
+  semsafe_sim_destroy(sim);
+  return min_sem;
+}
+
+static void test_torque_speed_limit_robustness(const semsafe_cell_t* cell) {
+  const double without = torque_speed_limit_run(cell, 0.0);
+  const double with = torque_speed_limit_run(cell, 0.01);
+  printf("torque level, TCP speed limit held active: min h C_sem without speed margin %.2e m/s, with 1 %% %.2e m/s\n", without, with);
+  CHECK(without < -1e-4); /* the drift is real: the margin is not decoration */
+  CHECK(with >= -1e-6);
+}
+
 /* Run-time settings, reduced mode and gravity compensation. */
 static void test_runtime_settings(const semsafe_cell_t* cell, const char* models) {
   semsafe_filter_t* f = NULL;
@@ -1287,6 +1369,7 @@ int main(int argc, char** argv) {
     test_scene_closed_loop(cell);
     test_scene_safety_limits(cell);
     test_semantic_rows_dropped(cell);
+    test_torque_speed_limit_robustness(cell);
     test_runtime_settings(cell, models);
   }
   semsafe_cell_destroy(cell);

@@ -48,7 +48,9 @@ class FilterSettings(Structure):
                 ("max_moving_obstacles", c_int32),
                 # appended in 0.1 (scene API)
                 ("speed_blend_per_m", c_double), ("semantic_robustness_m", c_double),
-                ("max_semantic_rows", c_int32)]
+                ("max_semantic_rows", c_int32),
+                # appended in 0.1
+                ("semantic_speed_robustness", c_double)]
 
 
 class Obstacle(Structure):

@@ -99,6 +99,8 @@ pub struct semsafe_filter_settings_t {
     pub speed_blend_per_m: c_double,
     pub semantic_robustness_m: c_double,
     pub max_semantic_rows: i32,
+    // appended in 0.1
+    pub semantic_speed_robustness: c_double,
 }
 
 #[repr(C)]
