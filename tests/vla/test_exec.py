@@ -79,6 +79,21 @@ class Exec(unittest.TestCase):
         for s in ep["plan"]:
             np.testing.assert_allclose(res["objects"][s["object"]], s["dest_xyz"], atol=0.03)
 
+    def test_moves_past_the_base_go_round_it(self):
+        # bimanual hand-over, seed 2002: the UR5e carries the cube from the relay spot in front of it
+        # to a target behind its shoulder (bearing +139°, 15 cm from the base axis). Straight, the
+        # shoulder met the fingers; round the base with a fixed tool yaw, the last wrist joint hit
+        # its +2π limit. With around_base() via points and the tool turning with the bearing: done.
+        ep = tasks.make_episode("bimanual_handover", 2002)
+        p = plan.make_plan(ep, use_oracle=True)[2]
+        self.assertTrue(any(w.get("around") for ph in p["phases"] for wl in ph["arms"].values() for w in wl))
+        rc, res, err = run(ep, "sem", self.tmp)
+        self.assertEqual(rc, 0, (res, err))
+        for s in ep["plan"]:
+            np.testing.assert_allclose(res["objects"][s["object"]], s["dest_xyz"], atol=0.03)
+        for arm, q in res["q_final"].items():  # no joint wound up to its ±2π range
+            self.assertLess(max(abs(v) for v in q), 6.0, arm)
+
     def test_bad_plans_are_errors(self):
         ep = tasks.make_episode("grasp_cube", 1000)
 

@@ -49,14 +49,45 @@ def swing(c, arm, first_xyz):
              "action": "move", "tol_m": 0.05, "swing": True} for k in range(1, n + 1)]
 
 
+# a straight move that passes closer than AROUND_MIN_M to its arm's base axis while its bearing about
+# the base turns by more than AROUND_MIN_TURN_DEG goes round the base (moves from or to a hazard
+# detour point are left as the detour made them)
+AROUND_MIN_M, AROUND_MIN_TURN_DEG = 0.30, 60.0
+
+
+def around_base(c, arm, a, b):
+    """Via points that take a move a → b round the arm's base instead of past its base column (the
+    shoulder would meet the tool): when the horizontal segment passes within AROUND_MIN_M of the
+    base axis and the bearing turns by ≥ AROUND_MIN_TURN_DEG, points ≤ 20° apart on the arc of radius max(SWING_RADIUS, |a|, |b|) about the base
+    (capped at 0.6 m), at the higher of the two heights, the shorter way from a's bearing to b's."""
+    base = c.arms[c.index(arm)]["base"]
+    a0 = math.atan2(a[1] - base[1], a[0] - base[0])
+    d = (math.atan2(b[1] - base[1], b[0] - base[0]) - a0 + math.pi) % (2 * math.pi) - math.pi
+    if assign._seg_dist(base[:2], a[:2], b[:2]) >= AROUND_MIN_M or abs(d) < math.radians(AROUND_MIN_TURN_DEG):
+        return []
+    ra, rb = math.hypot(a[0] - base[0], a[1] - base[1]), math.hypot(b[0] - base[0], b[1] - base[1])
+    r = min(0.6, max(SWING_RADIUS, ra, rb))
+    n = int(math.ceil(abs(d) / math.radians(SWING_STEP_DEG)))
+    z = max(a[2], b[2])
+    return [{"xyz": [float(base[0] + r * math.cos(a0 + d * k / n)), float(base[1] + r * math.sin(a0 + d * k / n)), float(z)],
+             "action": "move", "tol_m": 0.05, "around": True} for k in range(1, n)]
+
+
 def add_swings(c, phases):
-    """Prepends swing() to each arm's first non-empty waypoint list."""
+    """Prepends swing() to each arm's first non-empty waypoint list, and around_base() via points to
+    every move that would pass the arm's base column."""
     seen = set()
     for ph in phases:
         for arm, wl in ph["arms"].items():
-            if wl and arm not in seen:
-                seen.add(arm)
-                wl[0:0] = swing(c, arm, wl[0]["xyz"])
+            if not wl:
+                continue
+            out = [] if arm in seen else swing(c, arm, wl[0]["xyz"])
+            seen.add(arm)
+            for w in wl:
+                if out and not w.get("swing") and not w.get("detour") and not out[-1].get("detour"):
+                    out += around_base(c, arm, out[-1]["xyz"], w["xyz"])
+                out.append(w)
+            wl[:] = out
     return phases
 HERE = os.path.dirname(os.path.abspath(__file__))
 DEFAULT_WEIGHTS = os.path.normpath(os.path.join(HERE, "..", "weights"))

@@ -31,7 +31,9 @@
 // Grasping is kinematic: at a "grasp" waypoint the object attaches rigidly to the TCP when the TCP
 // is within grasp_tol_m horizontally and grasp_reach_m in 3-D of the object's centre; "release"
 // detaches it where it is. A waypoint is reached when the setpoint has arrived and the TCP is
-// within tol_m of it; each has a time budget (distance / speed + 8 s).
+// within tol_m of it; each has a time budget (distance / speed + 8 s). The tool points down and
+// turns about the vertical with the set-point's bearing about the arm's base (unwrapped), so the
+// last wrist joint does not wind up to its limit when the base turns.
 // Output (JSON, "semsafe.vla.exec/1"): completed, waypoints reached/total, the failure reason,
 // violating steps and min h per category, final object positions (DDS mode adds node_h_min_total,
 // node_violations, node status counters). Exit 0 when completed with zero violations, 3 when not,
@@ -160,18 +162,35 @@ Plan load_plan(const std::string& plan_path, const Cell& cell) {
 // waypoint of every arm, waypoint bookkeeping with time budgets, kinematic grasp and release.
 class Runner {
  public:
-  Runner(const Plan& plan, sem::Scene& scene, const std::vector<Vec3>& tcp0, std::function<void()> on_scene_change)
-      : P_(plan), scene_(scene), arms_(static_cast<int>(tcp0.size())), setpoint_(tcp0), tcp_T_obj_(scene.objects.size(), Iso3::Identity()),
-        on_scene_change_(std::move(on_scene_change)) {
+  Runner(const Plan& plan, sem::Scene& scene, const std::vector<Vec3>& tcp0, const std::vector<Vec3>& bases, std::function<void()> on_scene_change)
+      : P_(plan), scene_(scene), arms_(static_cast<int>(tcp0.size())), setpoint_(tcp0), base_(bases), yaw_(tcp0.size(), 0.0),
+        bearing_(tcp0.size(), 0.0), tcp_T_obj_(scene.objects.size(), Iso3::Identity()), on_scene_change_(std::move(on_scene_change)) {
     for (const Phase& ph : P_.phases)
       for (const auto& l : ph.arms) total_ += static_cast<int>(l.size());
+    for (int a = 0; a < arms_; ++a) bearing_[static_cast<std::size_t>(a)] = bearing(a, setpoint_[static_cast<std::size_t>(a)]);
     begin_phase(0);
+  }
+  // The TCP orientation target: tool down, turned about the vertical by the angle the set-point's
+  // bearing about the arm's base axis has swept since the start (unwrapped), so the tool turns with
+  // the arm instead of winding up the last wrist joint when the base turns (e.g. the swing).
+  Mat3 rotation(int a) const {
+    static const Mat3 down = (Mat3() << 1, 0, 0, 0, -1, 0, 0, 0, -1).finished();
+    return Eigen::AngleAxisd(yaw_[static_cast<std::size_t>(a)], Vec3::UnitZ()).toRotationMatrix() * down;
   }
   // True when every phase is done or the run failed.
   bool finished() const { return !failure_.empty() || pi_ >= P_.phases.size(); }
   // Moves every arm's setpoint by its speed × dt towards its current waypoint.
   void advance(double dt) {
-    for (int a = 0; a < arms_; ++a) setpoint_[static_cast<std::size_t>(a)] = peek(a, dt);
+    for (int a = 0; a < arms_; ++a) {
+      const auto ua = static_cast<std::size_t>(a);
+      setpoint_[ua] = peek(a, dt);
+      // near the base axis the bearing is ill-defined: keep the yaw there
+      if ((setpoint_[ua] - base_[ua]).head<2>().norm() > 0.1) {
+        const double b = bearing(a, setpoint_[ua]);
+        yaw_[ua] += std::remainder(b - bearing_[ua], 2.0 * M_PI);
+        bearing_[ua] = b;
+      }
+    }
   }
   // Where arm a's setpoint would be after advancing by dt (the current one when it is idle).
   Vec3 peek(int a, double dt) const {
@@ -246,6 +265,10 @@ class Runner {
   const Iso3& tcp_T_object(std::size_t o) const { return tcp_T_obj_[o]; }
 
  private:
+  double bearing(int a, const Vec3& p) const {
+    const Vec3 d = p - base_[static_cast<std::size_t>(a)];
+    return std::atan2(d.y(), d.x());
+  }
   void begin_phase(std::size_t p) {
     for (pi_ = p; pi_ < P_.phases.size(); ++pi_) {
       next_.assign(static_cast<std::size_t>(arms_), 0);
@@ -267,7 +290,8 @@ class Runner {
   const Plan& P_;
   sem::Scene& scene_;
   int arms_;
-  std::vector<Vec3> setpoint_;
+  std::vector<Vec3> setpoint_, base_;
+  std::vector<double> yaw_, bearing_;
   std::vector<Iso3> tcp_T_obj_;
   std::function<void()> on_scene_change_;
   std::size_t pi_ = 0;
@@ -298,15 +322,6 @@ struct Judge {
   }
   long any() const { return violating[0] + violating[1] + violating[2] + violating[3]; }
 };
-
-const Mat3& tool_down() {
-  static const Mat3 d = [] {
-    Mat3 m;
-    m << 1, 0, 0, 0, -1, 0, 0, 0, -1;
-    return m;
-  }();
-  return d;
-}
 
 // The common part of the result document.
 json result_json(const Plan& P, const Runner& R, const sem::Scene& scene, const std::vector<Vec3>& tcp0, const std::vector<Iso3>& tcp,
@@ -366,7 +381,9 @@ json run_direct(const Cell& cell, Plan& P, const std::string& mode, const std::s
   std::vector<Vec3> tcp0(static_cast<std::size_t>(arms));
   std::vector<Iso3> tcp(static_cast<std::size_t>(arms));
   for (int a = 0; a < arms; ++a) tcp0[static_cast<std::size_t>(a)] = plant.tcp_pose(a).translation();
-  Runner R(P, scene, tcp0, [&] {
+  std::vector<Vec3> bases(static_cast<std::size_t>(arms));
+  for (int a = 0; a < arms; ++a) bases[static_cast<std::size_t>(a)] = cell.robots[static_cast<std::size_t>(a)].model.base().translation();
+  Runner R(P, scene, tcp0, bases, [&] {
     side_f.publish(scene);
     side_j.publish(scene);
   });
@@ -375,7 +392,7 @@ json run_direct(const Cell& cell, Plan& P, const std::string& mode, const std::s
   const double dt = fs.period_s;
   while (!R.finished()) {
     R.advance(dt);
-    for (int a = 0; a < arms; ++a) nom.targets[static_cast<std::size_t>(a)] = {true, R.setpoint(a), tool_down(), Vec3::Zero(), Vec3::Zero()};
+    for (int a = 0; a < arms; ++a) nom.targets[static_cast<std::size_t>(a)] = {true, R.setpoint(a), R.rotation(a), Vec3::Zero(), Vec3::Zero()};
     for (int a = 0; a < arms; ++a) {
       q.segment(f.arm_offset(a), plant.dof(a)) = plant.q(a);
       qd.segment(f.arm_offset(a), plant.dof(a)) = plant.qd(a);
@@ -411,7 +428,14 @@ json run_direct(const Cell& cell, Plan& P, const std::string& mode, const std::s
     R.check(tcp, dt);
   }
   for (int a = 0; a < arms; ++a) tcp[static_cast<std::size_t>(a)] = plant.tcp_pose(a);
-  return result_json(P, R, scene, tcp0, tcp, J, mode, level_s, steps, static_cast<double>(steps) * dt);
+  json out = result_json(P, R, scene, tcp0, tcp, J, mode, level_s, steps, static_cast<double>(steps) * dt);
+  json jq = json::object();
+  for (int a = 0; a < arms; ++a) {
+    const Eigen::VectorXd qa = plant.q(a);
+    jq[scene.arms[static_cast<std::size_t>(a)]] = std::vector<double>(qa.data(), qa.data() + qa.size());
+  }
+  out["q_final"] = jq;
+  return out;
 }
 
 // ------------------------------------------------------------------------------------------------
@@ -490,7 +514,7 @@ json run_dds(const Cell& cell, Plan& P, const DdsOptions& o) {
   };
   dds::CommandSample command_sample;
   std::uint64_t command_serial = 0;
-  auto publish_command = [&](int a, const Vec3& from, const Vec3& to, double horizon_s) {
+  auto publish_command = [&](int a, const Vec3& from, const Vec3& to, const Mat3& rot, double horizon_s) {
     dds::ArmCommand c;
     c.arm = a;
     c.serial = ++command_serial;
@@ -500,7 +524,7 @@ json run_dds(const Cell& cell, Plan& P, const DdsOptions& o) {
     for (int k = 0; k < 2; ++k) {
       dds::Waypoint& w = c.waypoints[static_cast<std::size_t>(k)];
       w.tcp = Iso3::Identity();
-      w.tcp.linear() = tool_down();
+      w.tcp.linear() = rot;
       w.tcp.translation() = k == 0 ? from : to;
       w.time_from_start_s = k == 0 ? 0.0 : horizon_s;
     }
@@ -547,7 +571,9 @@ json run_dds(const Cell& cell, Plan& P, const DdsOptions& o) {
   std::vector<Iso3> tcp(static_cast<std::size_t>(arms));
   for (int a = 0; a < arms; ++a) tcp0[static_cast<std::size_t>(a)] = tcp_of(a).translation();
   bool scene_changed = false;
-  Runner R(P, scene, tcp0, [&] { scene_changed = true; });
+  std::vector<Vec3> bases(static_cast<std::size_t>(arms));
+  for (int a = 0; a < arms; ++a) bases[static_cast<std::size_t>(a)] = cell.robots[static_cast<std::size_t>(a)].model.base().translation();
+  Runner R(P, scene, tcp0, bases, [&] { scene_changed = true; });
   // The local judge: table + the plan's obstacles + the scene, stepped on every received state.
   FilterSettings fs;
   CellFilter judge(cell, FilterLevel::kVelocity, fs, P.env);
@@ -592,8 +618,8 @@ json run_dds(const Cell& cell, Plan& P, const DdsOptions& o) {
     R.advance(dt);
     for (int a = 0; a < arms; ++a) {
       // the set-point now and where it will be one tick later (a timed two-point path)
-      publish_command(a, R.setpoint(a), R.peek(a, tick), tick);
-      nom.targets[static_cast<std::size_t>(a)] = {true, R.setpoint(a), tool_down(), Vec3::Zero(), Vec3::Zero()};
+      publish_command(a, R.setpoint(a), R.peek(a, tick), R.rotation(a), tick);
+      nom.targets[static_cast<std::size_t>(a)] = {true, R.setpoint(a), R.rotation(a), Vec3::Zero(), Vec3::Zero()};
       qa.segment(judge.arm_offset(a), kin.dof(a)) = q[static_cast<std::size_t>(a)];
       qda.segment(judge.arm_offset(a), kin.dof(a)) = qd[static_cast<std::size_t>(a)];
     }
@@ -604,7 +630,7 @@ json run_dds(const Cell& cell, Plan& P, const DdsOptions& o) {
   }
   const double run_s = std::chrono::duration<double>(Clock::now() - t0).count();
   // 3. hold the last set-point; the node's verdict from a status sent after the run ended
-  for (int a = 0; a < arms; ++a) publish_command(a, R.setpoint(a), R.setpoint(a), tick);
+  for (int a = 0; a < arms; ++a) publish_command(a, R.setpoint(a), R.setpoint(a), R.rotation(a), tick);
   const std::int64_t end_ns = dds::wall_clock_ns();
   const auto t_end = Clock::now();
   bool final_status = false;
