@@ -43,12 +43,13 @@ int main(int argc, char** argv) {
   semsafe_scene_object_t heater;
   semsafe_safety_limits_t limits;
   semsafe_scene_desc_t desc;
+  semsafe_scene_settings_t scene_settings;
   double q[MAX_DOF], qd[MAX_DOF], command[MAX_DOF];
   double p0[3], p1[3], R0[9], R1[9];
   double min_h[SEMSAFE_CATEGORY_COUNT] = {INFINITY, INFINITY, INFINITY, INFINITY};
   double closest = INFINITY, printed = INFINITY, worst_time = 0.0;
   size_t n = 0, arms = 0, i;
-  int k, c, modified = 0, rc = 0;
+  int k, c, modified = 0, stale_steps = 0, rc = 0;
   semsafe_status_t st;
   /* a 30 × 20 × 3 cm box on the table between the arms (its 8 corners) */
   const double box[24] = {0.40, 0.25, 0.00, 0.70, 0.25, 0.00, 0.40, 0.45, 0.00, 0.70, 0.45, 0.00,
@@ -96,9 +97,13 @@ int main(int argc, char** argv) {
   semsafe_sim_tcp_pose(sim, 0, p0, R0);
   semsafe_sim_tcp_pose(sim, 1, p1, R1);
   /* The semantic scene: a hot heater column (12 × 12 cm, up to 5 cm below the TCPs' mean height)
-   * at the midpoint of the two TCPs, and TCP speed ≤ 0.5 m/s (reduced: 0.25). Published once here;
-   * a perception thread would call semsafe_scene_set again at ~5 Hz while the loop runs. */
-  st = semsafe_scene_create(cell, NULL, &scene, err, sizeof err);
+   * at the midpoint of the two TCPs, and TCP speed ≤ 0.5 m/s (reduced: 0.25). A perception thread
+   * would call semsafe_scene_set at ~5 Hz while the loop runs; this loop republishes every 100
+   * steps itself. Staleness is judged on the wall clock, and a simulation need not run in real
+   * time, so the scene's max age is 2 s here instead of the default 0.5 s. */
+  semsafe_scene_settings_default(&scene_settings);
+  scene_settings.max_age_s = 2.0;
+  st = semsafe_scene_create(cell, &scene_settings, &scene, err, sizeof err);
   if (st != SEMSAFE_OK) {
     rc = fail("create scene", st, err);
     goto done;
@@ -132,6 +137,10 @@ int main(int argc, char** argv) {
   diag.struct_size = sizeof diag;
 
   for (k = 0; k < steps; ++k) {
+    if (k > 0 && k % 100 == 0 && (st = semsafe_scene_set(scene, &desc)) != SEMSAFE_OK) { /* the 5 Hz scene update */
+      rc = fail("scene", st, semsafe_scene_last_error(scene));
+      break;
+    }
     semsafe_sim_get_state(sim, q, qd, n);
     st = semsafe_filter_step(filter, q, qd, n, &nominal, command, n);
     if (st != SEMSAFE_OK) { /* command holds the previous safe command; a real controller would stop */
@@ -142,6 +151,7 @@ int main(int argc, char** argv) {
     for (c = 0; c < SEMSAFE_CATEGORY_COUNT; ++c)
       if (diag.h_min[c] < min_h[c]) min_h[c] = diag.h_min[c];
     if (diag.outcome != SEMSAFE_OUTCOME_NOMINAL) ++modified;
+    stale_steps += diag.scene_stale;
     if (diag.compute_time_s > worst_time) worst_time = diag.compute_time_s;
     if (diag.h_min[SEMSAFE_CATEGORY_SELF] < closest) {
       closest = diag.h_min[SEMSAFE_CATEGORY_SELF];
@@ -154,7 +164,8 @@ int main(int argc, char** argv) {
   printf("%d steps: min h  C_lim %.4f  C_self %.4f  C_env %.4f  C_sem %.4f (%d C_sem rows, %d dropped); %d steps modified; "
          "worst step %.0f us\n",
          k, min_h[0], min_h[1], min_h[2], min_h[3], diag.semantic_rows, diag.semantic_rows_dropped, modified, 1e6 * worst_time);
-  if (rc == 0 && (min_h[0] < -1e-6 || min_h[1] < -1e-6 || min_h[2] < -1e-6 || min_h[3] < -1e-6 || diag.scene_attached != 1)) {
+  if (rc == 0 && (min_h[0] < -1e-6 || min_h[1] < -1e-6 || min_h[2] < -1e-6 || min_h[3] < -1e-6 || diag.scene_attached != 1 ||
+                  stale_steps > 0)) {
     fprintf(stderr, "a barrier was violated\n");
     rc = 1;
   }

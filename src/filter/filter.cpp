@@ -96,6 +96,7 @@ struct CellFilter::Impl {
   int first_semantic_name = 0;           // names[first_semantic_name + k] are the C_sem row names
   geometry::ConvexPolytope held_world;      // scratch: a held object in the world
   geometry::ConvexPolytope held_world_eps;  // the same at q + ε q̇
+  std::vector<std::string> held_table_names;  // per arm: "held_above_table(<arm>.held_object)"
   std::array<Iso3, semantics::kMaxArms> tcp_pose{};
 
   Impl(const Cell& c, FilterLevel lv, FilterSettings st, Environment e)
@@ -250,6 +251,7 @@ struct CellFilter::Impl {
       throw Error(ErrorCode::kCapacity, "filter: " + std::to_string(specs.size()) + " barrier rows exceed max_rows = " + std::to_string(s.max_rows));
     if (s.max_semantic_rows < 0) throw Error(ErrorCode::kInvalidArgument, "filter: max_semantic_rows must be >= 0");
     first_semantic_name = static_cast<int>(names.size());
+    for (std::size_t ai = 0; ai < cell.robots.size(); ++ai) held_table_names.push_back("held_above_table(" + cell.robots[ai].name + ".held_object)");
     for (int k = 0; k < s.max_semantic_rows; ++k) {
       names.emplace_back();
       names.back().reserve(96);  // filled per step by assign() within this capacity
@@ -812,6 +814,56 @@ struct CellFilter::Impl {
     }
   }
 
+  // A held object is part of the arm for the table: its lowest vertices keep margin_env_m above
+  // the table plane (the arm's own capsules have C_env table rows; the object it carries would
+  // otherwise be pushed into the table by a low target). Built from the scene's grasps.
+  void held_table_rows(const semantics::CompiledScene& scene, const Eigen::VectorXd& qd) noexcept {
+    const auto objects = scene.objects();
+    const int narms = static_cast<int>(std::min<std::size_t>(arms.size(), semantics::kMaxArms));
+    for (int a = 0; a < narms; ++a) {
+      const int held = scene.held_object[static_cast<std::size_t>(a)];
+      if (held < 0 || held >= static_cast<int>(objects.size())) continue;
+      const ArmWork& aw = arms[static_cast<std::size_t>(a)];
+      const int tcp_link = aw.model->frames()[static_cast<std::size_t>(aw.tcp)].link;
+      const Iso3& T = tcp_pose[static_cast<std::size_t>(a)];
+      const Iso3& Te = aw.ahead->frame[static_cast<std::size_t>(aw.tcp)];
+      const geometry::ConvexPolytope& shape = objects[static_cast<std::size_t>(held)].shape;
+      held_world = shape.transformed(T.linear(), T.translation());
+      const bool torque = level == FilterLevel::kTorque;
+      if (torque) held_world_eps = shape.transformed(Te.linear(), Te.translation());
+      constexpr int kLowest = 4;
+      std::array<int, kLowest> low;
+      low.fill(-1);
+      for (int v = 0; v < held_world.num_vertices(); ++v) {
+        int slot = kLowest - 1;
+        const double z = held_world.vertex(v).z();
+        if (low[static_cast<std::size_t>(slot)] >= 0 && z >= held_world.vertex(low[static_cast<std::size_t>(slot)]).z()) continue;
+        while (slot > 0 && (low[static_cast<std::size_t>(slot - 1)] < 0 || held_world.vertex(low[static_cast<std::size_t>(slot - 1)]).z() > z)) {
+          low[static_cast<std::size_t>(slot)] = low[static_cast<std::size_t>(slot - 1)];
+          --slot;
+        }
+        low[static_cast<std::size_t>(slot)] = v;
+      }
+      static const char* detail[kLowest] = {" [lowest vertex 1]", " [lowest vertex 2]", " [lowest vertex 3]", " [lowest vertex 4]"};
+      auto table_query = [&](const Vec3& p) {
+        geometry::DistanceResult r;
+        r.distance = p.z() - cell.table_height;
+        r.normal = Vec3::UnitZ();
+        r.point_b = p;
+        r.point_a = Vec3(p.x(), p.y(), cell.table_height);
+        r.status = geometry::QueryStatus::kOk;
+        return r;
+      };
+      for (int c = 0; c < kLowest; ++c) {
+        const int v = low[static_cast<std::size_t>(c)];
+        if (v < 0) continue;
+        const geometry::DistanceResult re = torque ? table_query(held_world_eps.vertex(v)) : geometry::DistanceResult{};
+        distance_row(table_query(held_world.vertex(v)), torque ? &re : nullptr, a, tcp_link, 0.0, s.margin_env_m, qd,
+                     held_table_names[static_cast<std::size_t>(a)].c_str(), detail[c]);
+      }
+    }
+  }
+
   void build_semantic_rows(const Eigen::VectorXd& qd) noexcept {
     diag.semantic_rows = 0;
     diag.semantic_rows_dropped = 0;
@@ -828,6 +880,7 @@ struct CellFilter::Impl {
     for (int a = 0; a < narms; ++a) tcp_pose[static_cast<std::size_t>(a)] = arms[static_cast<std::size_t>(a)].data->frame[static_cast<std::size_t>(arms[static_cast<std::size_t>(a)].tcp)];
     ur_limit_rows(*scene, speed_scale);
     const auto objects = scene->objects();
+    if (env.table) held_table_rows(*scene, qd);
     for (const semantics::CompiledRule& rule : scene->rules()) {
       const int arm = rule.subject.arm;
       if (arm < 0 || arm >= narms) continue;

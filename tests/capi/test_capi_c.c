@@ -1142,9 +1142,12 @@ static double torque_speed_limit_run(const semsafe_cell_t* cell, double robustne
   semsafe_nominal_t nom;
   semsafe_task_target_t t[2];
   semsafe_diagnostics_t dg;
+  semsafe_scene_settings_t ss;
   double q[N], qd[N], u[N], p0[3], R0[9], p1[3], R1[9], min_sem = 1e9;
   char err[256];
   int k;
+  semsafe_scene_settings_default(&ss);
+  ss.max_age_s = 1e6; /* published once; never stale however slowly the loop runs */
   semsafe_filter_settings_default(&fs);
   CHECK(fs.semantic_speed_robustness == 0.01);
   fs.semantic_speed_robustness = 0.6; /* out of [0, 0.5] */
@@ -1155,7 +1158,7 @@ static double torque_speed_limit_run(const semsafe_cell_t* cell, double robustne
   fs.semantic_speed_robustness = robustness;
   CHECK_STATUS(semsafe_filter_create(cell, SEMSAFE_LEVEL_TORQUE, &fs, NULL, &f, err, sizeof err), SEMSAFE_OK);
   CHECK_STATUS(semsafe_sim_create(cell, NULL, &sim, err, sizeof err), SEMSAFE_OK);
-  CHECK_STATUS(semsafe_scene_create(cell, NULL, &scene, err, sizeof err), SEMSAFE_OK);
+  CHECK_STATUS(semsafe_scene_create(cell, &ss, &scene, err, sizeof err), SEMSAFE_OK);
   if (f == NULL || sim == NULL || scene == NULL) return -1e9;
   memcpy(q, kHome, sizeof q);
   memset(qd, 0, sizeof qd);

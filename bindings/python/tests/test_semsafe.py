@@ -471,6 +471,42 @@ def test_scene_safety_limits_plain_equals_json(cell):
         assert a.published_count == n
 
 
+@pytest.mark.parametrize("level", ["torque", "velocity"])
+def test_held_object_stays_above_the_table(cell, level):
+    """The UR5e holds the cup of plain_scene() (9 x 9 x 15 cm box, centre 10 cm beyond the TCP along
+    the tool axis) and its nominal goes to 1.5 cm above the table. Independent check: the cup's
+    lowest corner from the simulator's TCP pose and the grasp. With the scene the filter keeps it
+    margin_env (2 cm) above the table; without it (the peer) the cup goes into the table."""
+    objects, grasps, _ = plain_scene()
+    corners = np.asarray(CUP, dtype=float).reshape(-1, 3) + np.array([0.0, 0.0, 0.1])
+
+    def run(with_scene):
+        lowest = math.inf
+        with semsafe.Filter(cell, level) as f, semsafe.Simulator(cell, actuation=level) as sim, \
+                semsafe.Scene(cell, max_age_s=1e6, builtin_rules=False) as s:
+            if with_scene:
+                s.set(objects, grasps)
+                f.attach_scene(s)
+            sim.set_state(HOME)
+            p0, r0 = sim.tcp_pose(0)
+            p1, r1 = sim.tcp_pose(1)
+            targets = [((0.35, 0.45, 0.015), r0), (p1, r1)]
+            u = np.empty(12)
+            for _ in range(1500):
+                q, qd = sim.state()
+                f.step(q, qd, targets=targets, out=u)
+                sim.set_command(u)
+                sim.step()
+                p, r = sim.tcp_pose(0)
+                lowest = min(lowest, float(np.min((p + corners @ r.T)[:, 2])))
+        return lowest
+
+    free, kept = run(False), run(True)
+    print(f"{level}: lowest cup corner without the scene {free:+.4f} m, with it {kept:+.4f} m")
+    assert free < 0.0, free                     # the nominal really pushes the cup into the table
+    assert kept >= 0.02 - 1e-4, (level, kept)   # margin_env_m = 0.02
+
+
 def test_runtime_settings_reduced_mode_and_gravity(cell):
     with semsafe.Filter(cell, "velocity") as f, semsafe.Simulator(cell) as sim:
         sim.set_state(HOME)
