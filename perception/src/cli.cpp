@@ -34,11 +34,11 @@ struct Args {
 int usage() {
   std::cerr <<
       "usage: semsafe-perceive <command> [--option value ...]\n"
-      "  render   --out DIR (--scene S.json | --clutter N) [--seed K] [--no-noise] [--cloud ascii|binary]\n"
-      "           writes <cam>.color.png, <cam>.depth.png (or <cam>.ply with --cloud), <cam>.camera.json,\n"
+      "  render   --out DIR (--scene S.json | --clutter N) [--seed K] [--no-noise] [--cloud ascii|binary|pcd-ascii|pcd-binary]\n"
+      "           writes <cam>.color.png, <cam>.depth.png (or <cam>.ply / .pcd with --cloud), <cam>.camera.json,\n"
       "           joint_states.json, ground_truth.scene.json (recorded-frame layout)\n"
       "  run      --frames DIR [--task S.json] [--out scene.json] [--rules rules.json]\n"
-      "           runs the pipeline on a recorded frame directory (<cam>.depth.png or <cam>.ply per camera)\n"
+      "           runs the pipeline on a recorded frame directory (<cam>.depth.png, .ply or .pcd per camera)\n"
       "  features --count N [--seed K] --out FILE.csv   (training data for train_classifier.py)\n"
       "  eval     [--clutter N] [--seed K] [--frames F]  prints the ground-truth evaluation table\n"
       "  stream   (--scene S.json | --clutter N) --out scene.json [--hz 5] [--frames F (0: until stopped)] [--rules R.json]\n"
@@ -118,14 +118,16 @@ int cmd_render(const Args& a, const Cell& cell) {
   NoiseParams np;
   const SyntheticFrame f = render_frame(cell, w, cams, a.has("no-noise") ? nullptr : &np, seed);
   const std::string cloud = a.get("cloud");
-  if (!cloud.empty() && cloud != "ascii" && cloud != "binary") throw Error(ErrorCode::kInvalidArgument, "render: --cloud must be ascii or binary");
+  if (!cloud.empty() && cloud != "ascii" && cloud != "binary" && cloud != "pcd-ascii" && cloud != "pcd-binary")
+    throw Error(ErrorCode::kInvalidArgument, "render: --cloud must be ascii, binary (PLY), pcd-ascii or pcd-binary");
   for (std::size_t c = 0; c < cams.size(); ++c) {
     if (cloud.empty()) {
       write_png_rgb(out + "/" + cams[c].name + ".color.png", f.renders[c].colour);
       write_png_depth(out + "/" + cams[c].name + ".depth.png", f.renders[c].depth, cams[c].depth_scale);
     } else {
-      write_ply(out + "/" + cams[c].name + ".ply", depth_to_cloud(cams[c], f.renders[c].depth, &f.renders[c].colour),
-                cloud == "ascii" ? PlyFormat::kAscii : PlyFormat::kBinaryLittleEndian);
+      const PointCloud pc = depth_to_cloud(cams[c], f.renders[c].depth, &f.renders[c].colour);
+      if (cloud.rfind("pcd-", 0) == 0) write_pcd(out + "/" + cams[c].name + ".pcd", pc, cloud == "pcd-binary");
+      else write_ply(out + "/" + cams[c].name + ".ply", pc, cloud == "ascii" ? PlyFormat::kAscii : PlyFormat::kBinaryLittleEndian);
     }
     write_atomic(out + "/" + cams[c].name + ".camera.json", to_json(cams[c]) + "\n");
   }
@@ -154,16 +156,17 @@ int cmd_run(const Args& a, const Cell& cell, const Classifier& clf) {
     if (fs::exists(base + ".depth.png")) {
       col.push_back(read_png_rgb(base + ".color.png"));
       dep.push_back(read_png_depth(base + ".depth.png", c.depth_scale));
-    } else if (fs::exists(base + ".ply")) {  // point cloud in the camera frame; colour from the cloud or <cam>.color.png
+    } else if (fs::exists(base + ".ply") || fs::exists(base + ".pcd")) {  // cloud in the camera frame; colour from it or <cam>.color.png
+      const std::string file = fs::exists(base + ".ply") ? base + ".ply" : base + ".pcd";
       std::optional<RgbImage> fallback;
       if (fs::exists(base + ".color.png")) fallback = read_png_rgb(base + ".color.png");
       col.emplace_back();
       dep.emplace_back();
-      const ProjectionStats ps = cloud_to_images(read_ply(base + ".ply"), c, dep.back(), col.back(), fallback ? &*fallback : nullptr);
-      std::cerr << c.name << ".ply: " << ps.points << " points, " << ps.projected << " pixels (" << ps.invalid << " not finite, " << ps.outside
+      const ProjectionStats ps = cloud_to_images(read_point_cloud(file), c, dep.back(), col.back(), fallback ? &*fallback : nullptr);
+      std::cerr << file << ": " << ps.points << " points, " << ps.projected << " pixels (" << ps.invalid << " not finite, " << ps.outside
                 << " outside the image)\n";
     } else {
-      throw Error(ErrorCode::kIo, base + ": neither " + c.name + ".depth.png nor " + c.name + ".ply");
+      throw Error(ErrorCode::kIo, base + ": none of " + c.name + ".depth.png, " + c.name + ".ply, " + c.name + ".pcd");
     }
   }
   std::vector<CameraView> views;

@@ -1,5 +1,6 @@
-// PLY point clouds: reader (ascii, binary_little_endian), writer, and the projection of a
-// camera-frame cloud into the camera's depth / colour images (the pipeline's input).
+// Point clouds: PLY (ascii, binary_little_endian) and PCD (ascii, binary) readers and writers,
+// and the projection of a camera-frame cloud into the camera's depth / colour images (the
+// pipeline's input).
 #include <algorithm>
 #include <bit>
 #include <cmath>
@@ -349,6 +350,247 @@ void write_ply(const std::string& path, const PointCloud& cloud, PlyFormat forma
     }
   }
   if (!f) fail(ErrorCode::kIo, path + ": write failed");
+}
+
+// ---------------------------------------------------------------------------------------------
+// PCD (the Point Cloud Library's format, v0.7): ascii and binary, fields x y z [rgb|rgba]
+// ---------------------------------------------------------------------------------------------
+
+PointCloud parse_pcd(std::string_view data, const std::string& origin) {
+  const std::string& o = origin;
+  std::vector<std::string> fields;
+  std::vector<int> size, count;
+  std::vector<char> type;
+  long long width = -1, height = -1, points = -1;
+  int mode = -1;  // 0 ascii, 1 binary
+  bool have_size = false, have_type = false;
+  std::size_t pos = 0;
+  int ln = 0;
+  auto numbers = [&](std::istringstream& ls, std::vector<int>& out, const std::string& where) {
+    std::string t;
+    while (ls >> t) {
+      char* e = nullptr;
+      const long v = std::strtol(t.c_str(), &e, 10);
+      if (*e != '\0' || v <= 0 || v > 8) fail(ErrorCode::kParse, where + ": \"" + t + "\" is not a size/count in 1..8");
+      out.push_back(static_cast<int>(v));
+    }
+  };
+  auto integer = [&](const std::string& t, const std::string& where) {
+    char* e = nullptr;
+    const long long v = std::strtoll(t.c_str(), &e, 10);
+    if (t.empty() || *e != '\0' || v < 0) fail(ErrorCode::kParse, where + ": expected a non-negative integer, got \"" + t + "\"");
+    if (v > static_cast<long long>(kMaxPoints)) fail(ErrorCode::kCapacity, where + ": " + t + " exceeds 5e7 points");
+    return v;
+  };
+  while (mode < 0) {
+    if (pos >= data.size()) fail(ErrorCode::kParse, o + ": PCD header has no DATA line");
+    std::size_t e = data.find('\n', pos);
+    if (e == std::string_view::npos) e = data.size();
+    std::string line(data.substr(pos, e - pos));
+    pos = e + 1;
+    ++ln;
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    std::istringstream ls(line);
+    std::string kw;
+    ls >> kw;
+    const std::string where = o + ": header line " + std::to_string(ln);
+    if (kw.empty() || kw[0] == '#') continue;
+    if (kw == "VERSION") continue;
+    if (kw == "FIELDS") {
+      std::string f;
+      while (ls >> f) fields.push_back(f);
+    } else if (kw == "SIZE") {
+      numbers(ls, size, where);
+      have_size = true;
+    } else if (kw == "COUNT") {
+      numbers(ls, count, where);
+    } else if (kw == "TYPE") {
+      std::string t;
+      while (ls >> t) {
+        if (t.size() != 1 || (t[0] != 'F' && t[0] != 'U' && t[0] != 'I')) fail(ErrorCode::kParse, where + ": TYPE \"" + t + "\" (expected F, U or I)");
+        type.push_back(t[0]);
+      }
+      have_type = true;
+    } else if (kw == "WIDTH") {
+      std::string t;
+      ls >> t;
+      width = integer(t, where);
+    } else if (kw == "HEIGHT") {
+      std::string t;
+      ls >> t;
+      height = integer(t, where);
+    } else if (kw == "POINTS") {
+      std::string t;
+      ls >> t;
+      points = integer(t, where);
+    } else if (kw == "VIEWPOINT") {
+      double v[7] = {0, 0, 0, 1, 0, 0, 0};
+      for (double& x : v)
+        if (!(ls >> x)) fail(ErrorCode::kParse, where + ": VIEWPOINT needs 7 numbers (tx ty tz qw qx qy qz)");
+      const double id[7] = {0, 0, 0, 1, 0, 0, 0};
+      for (int i = 0; i < 7; ++i)
+        if (std::abs(v[i] - id[i]) > 1e-12)
+          fail(ErrorCode::kParse, where + ": VIEWPOINT is not the identity: the points must be in the camera frame (the calibration places them)");
+    } else if (kw == "DATA") {
+      std::string m;
+      ls >> m;
+      if (m == "ascii") mode = 0;
+      else if (m == "binary") mode = 1;
+      else if (m == "binary_compressed") fail(ErrorCode::kParse, where + ": DATA binary_compressed is not supported (ascii and binary are)");
+      else fail(ErrorCode::kParse, where + ": unknown DATA \"" + m + "\"");
+    } else {
+      fail(ErrorCode::kParse, where + ": unknown header keyword \"" + kw + "\"");
+    }
+  }
+  if (fields.empty()) fail(ErrorCode::kParse, o + ": PCD header has no FIELDS");
+  if (!have_size || !have_type) fail(ErrorCode::kParse, o + ": PCD header needs SIZE and TYPE");
+  if (count.empty()) count.assign(fields.size(), 1);
+  if (size.size() != fields.size() || type.size() != fields.size() || count.size() != fields.size())
+    fail(ErrorCode::kParse, o + ": PCD header: FIELDS, SIZE, TYPE and COUNT have different lengths (" + std::to_string(fields.size()) + ", " +
+                                std::to_string(size.size()) + ", " + std::to_string(type.size()) + ", " + std::to_string(count.size()) + ")");
+  if (width < 0 || height < 0 || points < 0) fail(ErrorCode::kParse, o + ": PCD header needs WIDTH, HEIGHT and POINTS");
+  if (width * height != points)
+    fail(ErrorCode::kParse, o + ": PCD header: WIDTH × HEIGHT = " + std::to_string(width * height) + " but POINTS = " + std::to_string(points));
+  int ix = -1, iy = -1, iz = -1, ic = -1;
+  for (std::size_t k = 0; k < fields.size(); ++k) {
+    const int kk = static_cast<int>(k);
+    if (fields[k] == "x") ix = kk;
+    else if (fields[k] == "y") iy = kk;
+    else if (fields[k] == "z") iz = kk;
+    else if (fields[k] == "rgb" || fields[k] == "rgba") ic = kk;
+    if (type[k] == 'F' && size[k] != 4 && size[k] != 8) fail(ErrorCode::kParse, o + ": field " + fields[k] + ": float SIZE must be 4 or 8");
+    if (type[k] != 'F' && size[k] != 1 && size[k] != 2 && size[k] != 4 && size[k] != 8)
+      fail(ErrorCode::kParse, o + ": field " + fields[k] + ": integer SIZE must be 1, 2, 4 or 8");
+  }
+  if (ix < 0 || iy < 0 || iz < 0) fail(ErrorCode::kParse, o + ": PCD FIELDS lack one of x, y, z");
+  for (int k : {ix, iy, iz})
+    if (type[static_cast<std::size_t>(k)] != 'F' || count[static_cast<std::size_t>(k)] != 1)
+      fail(ErrorCode::kParse, o + ": field " + fields[static_cast<std::size_t>(k)] + " must be a single float or double (TYPE F, COUNT 1)");
+  if (ic >= 0 && (size[static_cast<std::size_t>(ic)] != 4 || count[static_cast<std::size_t>(ic)] != 1 || type[static_cast<std::size_t>(ic)] == 'I'))
+    fail(ErrorCode::kParse, o + ": field " + fields[static_cast<std::size_t>(ic)] + " must be one packed 4-byte value (TYPE F or U, SIZE 4, COUNT 1)");
+  const auto n = static_cast<std::size_t>(points);
+  // value k of one point → double (ascii: text; binary: little-endian bytes)
+  std::vector<std::size_t> off(fields.size());
+  std::size_t stride = 0, nvals = 0;
+  for (std::size_t k = 0; k < fields.size(); ++k) {
+    off[k] = stride;
+    stride += static_cast<std::size_t>(size[k] * count[k]);
+    nvals += static_cast<std::size_t>(count[k]);
+  }
+  PointCloud cloud;
+  auto f32 = [](double x) {
+    return std::abs(x) <= static_cast<double>(std::numeric_limits<float>::max()) ? static_cast<float>(x) : std::numeric_limits<float>::quiet_NaN();
+  };
+  auto unpack = [](std::uint32_t c) -> std::array<std::uint8_t, 3> {
+    return {static_cast<std::uint8_t>(c >> 16), static_cast<std::uint8_t>(c >> 8), static_cast<std::uint8_t>(c)};
+  };
+  if (mode == 1) {
+    const std::size_t have = pos <= data.size() ? data.size() - pos : 0;
+    if (have < n * stride)
+      fail(ErrorCode::kParse, o + ": truncated: the header declares " + std::to_string(n) + " points (" + std::to_string(n * stride) + " bytes), " +
+                                  std::to_string(have) + " bytes follow");
+    if (have > n * stride)
+      fail(ErrorCode::kParse, o + ": " + std::to_string(have - n * stride) + " bytes after the " + std::to_string(n) +
+                                  " declared points (wrong POINTS in the header?)");
+    cloud.xyz.reserve(n);
+    if (ic >= 0) cloud.rgb.reserve(n);
+    const auto* p = reinterpret_cast<const unsigned char*>(data.data()) + pos;
+    auto fval = [&](int k) {
+      const auto kk = static_cast<std::size_t>(k);
+      return read_le(p + off[kk], size[kk] == 8 ? PType::kF64 : PType::kF32);
+    };
+    for (std::size_t i = 0; i < n; ++i, p += stride) {
+      cloud.xyz.push_back({f32(fval(ix)), f32(fval(iy)), f32(fval(iz))});
+      if (ic >= 0) {
+        std::uint32_t c;
+        std::memcpy(&c, p + off[static_cast<std::size_t>(ic)], 4);
+        cloud.rgb.push_back(unpack(c));
+      }
+    }
+  } else {
+    std::vector<double> vals(nvals);
+    std::vector<std::size_t> first(fields.size());
+    for (std::size_t k = 0, v = 0; k < fields.size(); v += static_cast<std::size_t>(count[k]), ++k) first[k] = v;
+    std::size_t i = 0;
+    while (pos < data.size()) {
+      std::size_t e = data.find('\n', pos);
+      if (e == std::string_view::npos) e = data.size();
+      std::string line(data.substr(pos, e - pos));
+      pos = e + 1;
+      ++ln;
+      if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
+      if (i == n) fail(ErrorCode::kParse, o + ": line " + std::to_string(ln) + ": data after the " + std::to_string(n) + " declared points (wrong POINTS?)");
+      const char* c = line.c_str();
+      for (std::size_t k = 0; k < nvals; ++k) {
+        char* endp = nullptr;
+        vals[k] = std::strtod(c, &endp);
+        if (endp == c)
+          fail(ErrorCode::kParse, o + ": line " + std::to_string(ln) + ": expected " + std::to_string(nvals) + " numbers per point, got " + std::to_string(k));
+        c = endp;
+      }
+      while (*c == ' ' || *c == '\t' || *c == '\r') ++c;
+      if (*c != '\0') fail(ErrorCode::kParse, o + ": line " + std::to_string(ln) + ": more than " + std::to_string(nvals) + " values per point");
+      cloud.xyz.push_back({f32(vals[first[static_cast<std::size_t>(ix)]]), f32(vals[first[static_cast<std::size_t>(iy)]]),
+                           f32(vals[first[static_cast<std::size_t>(iz)]])});
+      if (ic >= 0) {
+        const double v = vals[first[static_cast<std::size_t>(ic)]];
+        std::uint32_t u = 0;
+        if (type[static_cast<std::size_t>(ic)] == 'F') {  // PCL packs 0x00RRGGBB into a float's bits
+          const float fv = static_cast<float>(v);
+          std::memcpy(&u, &fv, 4);
+        } else {
+          u = std::isfinite(v) && v >= 0 && v <= 4294967295.0 ? static_cast<std::uint32_t>(v) : 0u;
+        }
+        cloud.rgb.push_back(unpack(u));
+      }
+      ++i;
+    }
+    if (i < n) fail(ErrorCode::kParse, o + ": truncated: the header declares " + std::to_string(n) + " points, the file has " + std::to_string(i));
+  }
+  return cloud;
+}
+
+PointCloud read_pcd(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  if (!f) fail(ErrorCode::kIo, path + ": cannot open");
+  std::stringstream ss;
+  ss << f.rdbuf();
+  const std::string s = ss.str();
+  return parse_pcd(s, path);
+}
+
+void write_pcd(const std::string& path, const PointCloud& cloud, bool binary) {
+  if (!cloud.rgb.empty() && cloud.rgb.size() != cloud.xyz.size())
+    fail(ErrorCode::kSizeMismatch, "write_pcd: " + std::to_string(cloud.rgb.size()) + " colours for " + std::to_string(cloud.xyz.size()) + " points");
+  std::ofstream f(path, std::ios::binary | std::ios::trunc);
+  if (!f) fail(ErrorCode::kIo, path + ": cannot open for writing");
+  const bool col = !cloud.rgb.empty();
+  f << "# .PCD v0.7 - semsafe-perceive: camera optical frame, metres\nVERSION 0.7\nFIELDS x y z" << (col ? " rgb" : "") << "\nSIZE 4 4 4"
+    << (col ? " 4" : "") << "\nTYPE F F F" << (col ? " U" : "") << "\nCOUNT 1 1 1" << (col ? " 1" : "") << "\nWIDTH " << cloud.xyz.size()
+    << "\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS " << cloud.xyz.size() << "\nDATA " << (binary ? "binary" : "ascii") << "\n";
+  char buf[160];
+  for (std::size_t i = 0; i < cloud.xyz.size(); ++i) {
+    const auto& p = cloud.xyz[i];
+    const std::uint32_t c = col ? (std::uint32_t{cloud.rgb[i][0]} << 16) | (std::uint32_t{cloud.rgb[i][1]} << 8) | cloud.rgb[i][2] : 0u;
+    if (binary) {
+      f.write(reinterpret_cast<const char*>(p.data()), 12);
+      if (col) f.write(reinterpret_cast<const char*>(&c), 4);
+    } else {
+      int k = std::snprintf(buf, sizeof buf, "%.9g %.9g %.9g", static_cast<double>(p[0]), static_cast<double>(p[1]), static_cast<double>(p[2]));
+      if (col) k += std::snprintf(buf + k, sizeof buf - static_cast<std::size_t>(k), " %u", c);
+      f.write(buf, k);
+      f.put('\n');
+    }
+  }
+  if (!f) fail(ErrorCode::kIo, path + ": write failed");
+}
+
+PointCloud read_point_cloud(const std::string& path) {
+  const auto dot = path.rfind('.');
+  const std::string ext = dot == std::string::npos ? "" : path.substr(dot);
+  if (ext == ".ply" || ext == ".PLY") return read_ply(path);
+  if (ext == ".pcd" || ext == ".PCD") return read_pcd(path);
+  fail(ErrorCode::kInvalidArgument, path + ": unknown point-cloud extension (expected .ply or .pcd)");
 }
 
 PointCloud depth_to_cloud(const CameraInfo& cam, const DepthImage& depth, const RgbImage* colour) {

@@ -1,7 +1,7 @@
-// PLY point-cloud input (issue 9: "or PLY/PCD point clouds"): a cloud written from a recorded
-// (PNG) depth frame, in ascii and binary_little_endian with float and double coordinates, read
-// back and projected into the camera reproduces the depth and colour images bit for bit and so
-// the PNG path's detections; the projection (forward plumb_bob) inverts the pipeline's ray table
+// Point-cloud input (issue 9: "or PLY/PCD point clouds"): a cloud written from a recorded (PNG)
+// depth frame — PLY ascii / binary_little_endian with float and double coordinates, PCD ascii /
+// binary — read back and projected into the camera reproduces the depth and colour images bit
+// for bit and so the PNG path's detections; the projection (forward plumb_bob) inverts the pipeline's ray table
 // (fixed-point inverse) on a distorted camera; malformed files give clear errors, never a crash.
 #include <gtest/gtest.h>
 
@@ -46,7 +46,7 @@ std::string error_of(F&& f) {
 
 }  // namespace
 
-TEST(PerceptionPly, CloudFromRecordedDepthGivesTheSameImagesAndDetectionsAsPng) {
+TEST(PerceptionCloud, PlyAndPcdFromRecordedDepthGiveTheSameImagesAndDetectionsAsPng) {
   const auto dir = std::filesystem::temp_directory_path() / ("semsafe_perc_ply_" + std::to_string(::getpid()));
   std::filesystem::create_directories(dir);
   const semantics::Scene task =
@@ -70,17 +70,22 @@ TEST(PerceptionPly, CloudFromRecordedDepthGivesTheSameImagesAndDetectionsAsPng) 
     const char* name;
     PlyFormat fmt;
     bool dbl;
+    int pcd;  // 0: PLY, 1: PCD ascii, 2: PCD binary
   };
-  const Variant variants[] = {{"ascii", PlyFormat::kAscii, false}, {"binary_float", PlyFormat::kBinaryLittleEndian, false},
-                              {"binary_double", PlyFormat::kBinaryLittleEndian, true}};
+  const Variant variants[] = {{"ascii", PlyFormat::kAscii, false, 0},
+                              {"binary_float", PlyFormat::kBinaryLittleEndian, false, 0},
+                              {"binary_double", PlyFormat::kBinaryLittleEndian, true, 0},
+                              {"pcd_ascii", PlyFormat::kAscii, false, 1},
+                              {"pcd_binary", PlyFormat::kAscii, false, 2}};
   std::vector<RgbImage> pcol(cams.size());
   std::vector<DepthImage> pdep(cams.size());
   for (const Variant& v : variants) {
     for (std::size_t c = 0; c < cams.size(); ++c) {
-      const std::string path = (dir / (cams[c].name + "." + v.name + ".ply")).string();
+      const std::string path = (dir / (cams[c].name + "." + v.name + (v.pcd ? ".pcd" : ".ply"))).string();
       const PointCloud cloud = depth_to_cloud(cams[c], dep[c], &col[c]);
-      write_ply(path, cloud, v.fmt, v.dbl);
-      const PointCloud back = read_ply(path);
+      if (v.pcd) write_pcd(path, cloud, v.pcd == 2);
+      else write_ply(path, cloud, v.fmt, v.dbl);
+      const PointCloud back = read_point_cloud(path);
       ASSERT_EQ(back.xyz.size(), cloud.xyz.size()) << v.name;
       ASSERT_EQ(back.rgb.size(), cloud.rgb.size()) << v.name;
       EXPECT_EQ(std::memcmp(back.xyz.data(), cloud.xyz.data(), cloud.xyz.size() * sizeof(cloud.xyz[0])), 0) << v.name << ": coordinates differ";
@@ -236,7 +241,55 @@ TEST(PerceptionPly, MalformedFilesGiveClearErrors) {
   EXPECT_NE(error_of([&] { cloud_to_images(parse_ply(binary(5, 5)), cam, d, rgb, &small); }).find("colour image size"), std::string::npos);
 }
 
-TEST(PerceptionPly, NeverCrashesOnDamagedFiles) {
+TEST(PerceptionPcd, MalformedFilesGiveClearErrors) {
+  const std::string h = "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 3\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS 3\n";
+  struct Case {
+    std::string text, expect;
+  };
+  const std::vector<Case> cases = {
+      {"", "no DATA line"},
+      {h, "no DATA line"},
+      {h + "DATA binary_compressed\n", "binary_compressed is not supported"},
+      {h + "DATA hex\n", "unknown DATA"},
+      {"VERSION 0.7\nSIZE 4 4 4\nTYPE F F F\nWIDTH 1\nHEIGHT 1\nPOINTS 1\nDATA ascii\n0 0 1\n", "no FIELDS"},
+      {"FIELDS x y z\nTYPE F F F\nWIDTH 1\nHEIGHT 1\nPOINTS 1\nDATA ascii\n0 0 1\n", "needs SIZE and TYPE"},
+      {"FIELDS x y z\nSIZE 4 4\nTYPE F F F\nWIDTH 1\nHEIGHT 1\nPOINTS 1\nDATA ascii\n0 0 1\n", "different lengths"},
+      {"FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nHEIGHT 1\nPOINTS 1\nDATA ascii\n0 0 1\n", "needs WIDTH, HEIGHT and POINTS"},
+      {"FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nWIDTH 2\nHEIGHT 2\nPOINTS 3\nDATA ascii\n", "WIDTH × HEIGHT = 4 but POINTS = 3"},
+      {"FIELDS x y intensity\nSIZE 4 4 4\nTYPE F F F\nWIDTH 1\nHEIGHT 1\nPOINTS 1\nDATA ascii\n0 0 1\n", "lack one of x, y, z"},
+      {"FIELDS x y z\nSIZE 4 4 2\nTYPE F F U\nWIDTH 1\nHEIGHT 1\nPOINTS 1\nDATA ascii\n0 0 1\n", "must be a single float or double"},
+      {"FIELDS x y z\nSIZE 4 4 3\nTYPE F F F\nWIDTH 1\nHEIGHT 1\nPOINTS 1\nDATA ascii\n0 0 1\n", "float SIZE must be 4 or 8"},
+      {"FIELDS x y z\nSIZE 4 4 4\nTYPE F F Q\nWIDTH 1\nHEIGHT 1\nPOINTS 1\nDATA ascii\n0 0 1\n", "expected F, U or I"},
+      {"FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nWIDTH -1\nHEIGHT 1\nPOINTS 1\nDATA ascii\n", "non-negative integer"},
+      {"FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nWIDTH 100000000\nHEIGHT 1\nPOINTS 100000000\nDATA ascii\n", "exceeds 5e7"},
+      {"FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nWIDTH 1\nHEIGHT 1\nVIEWPOINT 0.1 0 0 1 0 0 0\nPOINTS 1\nDATA ascii\n0 0 1\n", "VIEWPOINT is not the identity"},
+      {"FIELDS x y z rgb\nSIZE 4 4 4 2\nTYPE F F F U\nWIDTH 1\nHEIGHT 1\nPOINTS 1\nDATA ascii\n0 0 1 5\n", "one packed 4-byte value"},
+      {"FOO 1\n", "unknown header keyword"},
+      {h + "DATA ascii\n0 0 1\n0 0 1\n", "truncated: the header declares 3 points, the file has 2"},
+      {h + "DATA ascii\n0 0 1\n0 0 1\n0 0 1\n0 0 1\n", "data after the 3 declared points"},
+      {h + "DATA ascii\n0 0 1\n0 0\n0 0 1\n", "expected 3 numbers per point, got 2"},
+      {h + "DATA ascii\n0 0 1\n0 0 1 1\n0 0 1\n", "more than 3 values per point"},
+      {h + "DATA binary\n" + std::string(24, '\0'), "truncated: the header declares 3 points (36 bytes), 24 bytes follow"},
+      {h + "DATA binary\n" + std::string(40, '\0'), "4 bytes after the 3 declared points"},
+  };
+  for (const Case& c : cases) {
+    const std::string msg = error_of([&] { parse_pcd(c.text, "case.pcd"); });
+    EXPECT_NE(msg.find(c.expect), std::string::npos) << "case:\n" << c.text << "\n→ \"" << msg << "\"";
+    EXPECT_NE(msg.find("case.pcd"), std::string::npos) << msg;
+  }
+  // good files: other fields skipped (intensity, a 3-count normal), packed rgb unpacked
+  const PointCloud a = parse_pcd("FIELDS x y z normal intensity rgb\nSIZE 4 4 8 4 2 4\nTYPE F F F F U U\nCOUNT 1 1 1 3 1 1\nWIDTH 2\nHEIGHT 1\n"
+                                 "POINTS 2\nDATA ascii\n0.1 0.2 1.5 0 0 1 7 16711935\nnan nan nan 0 0 1 7 255\n");
+  ASSERT_EQ(a.xyz.size(), 2u);
+  EXPECT_FLOAT_EQ(a.xyz[0][2], 1.5f);
+  EXPECT_TRUE(std::isnan(a.xyz[1][0]));
+  EXPECT_EQ(a.rgb[0][0], 255);  // 0xFF00FF
+  EXPECT_EQ(a.rgb[0][1], 0);
+  EXPECT_EQ(a.rgb[0][2], 255);
+  EXPECT_NE(error_of([&] { read_point_cloud("/tmp/cloud.xyz"); }).find("unknown point-cloud extension"), std::string::npos);
+}
+
+TEST(PerceptionCloud, NeverCrashesOnDamagedFiles) {
   // Every truncation of a small valid file, and seeded random byte damage, of both encodings:
   // each parse either succeeds or throws semsafe::Error (anything else fails the test).
   const auto dir = std::filesystem::temp_directory_path() / ("semsafe_perc_plyfuzz_" + std::to_string(::getpid()));
@@ -247,14 +300,17 @@ TEST(PerceptionPly, NeverCrashesOnDamagedFiles) {
     c.rgb.push_back({static_cast<std::uint8_t>(i), 7, 200});
   }
   int parsed = 0, rejected = 0;
-  for (PlyFormat fmt : {PlyFormat::kAscii, PlyFormat::kBinaryLittleEndian}) {
-    const std::string path = (dir / "c.ply").string();
-    write_ply(path, c, fmt);
+  for (int variant = 0; variant < 4; ++variant) {  // PLY ascii, PLY binary, PCD ascii, PCD binary
+    const bool pcd = variant >= 2;
+    const std::string path = (dir / (pcd ? "c.pcd" : "c.ply")).string();
+    if (pcd) write_pcd(path, c, variant == 3);
+    else write_ply(path, c, variant == 0 ? PlyFormat::kAscii : PlyFormat::kBinaryLittleEndian);
     const std::string good = slurp(path);
-    ASSERT_EQ(parse_ply(good).xyz.size(), 20u);
+    auto parse = [&](const std::string& t) { return pcd ? parse_pcd(t) : parse_ply(t); };
+    ASSERT_EQ(parse(good).xyz.size(), 20u);
     for (std::size_t n = 0; n < good.size(); ++n) {
       try {
-        parse_ply(good.substr(0, n));
+        parse(good.substr(0, n));
         ++parsed;
       } catch (const Error&) {
         ++rejected;
@@ -268,7 +324,7 @@ TEST(PerceptionPly, NeverCrashesOnDamagedFiles) {
         bad[static_cast<std::size_t>(s >> 33) % bad.size()] = static_cast<char>(s >> 17);
       }
       try {
-        parse_ply(bad);
+        parse(bad);
         ++parsed;
       } catch (const Error&) {
         ++rejected;
@@ -276,6 +332,6 @@ TEST(PerceptionPly, NeverCrashesOnDamagedFiles) {
     }
   }
   std::printf("[ply-damage] %d damaged files parsed, %d rejected with semsafe::Error\n", parsed, rejected);
-  EXPECT_GT(rejected, 1000);
+  EXPECT_GT(rejected, 2000);
   std::filesystem::remove_all(dir);
 }

@@ -86,7 +86,7 @@ RgbImage read_png_rgb(const std::string& path);
 DepthImage read_png_depth(const std::string& path, double depth_scale);
 
 // ------------------------------------------------------------------------------------------
-// Point clouds (PLY): one cloud per camera, in that camera's ROS optical frame (metres), as RGB-D
+// Point clouds (PLY, PCD): one cloud per camera, in that camera's ROS optical frame (metres), as RGB-D
 // drivers record them; the calibration's extrinsics place it in the cell. The pipeline consumes
 // it after projection into the camera's image (cloud_to_images), so PLY and PNG frames run the
 // same code.
@@ -104,6 +104,15 @@ enum class PlyFormat { kAscii, kBinaryLittleEndian };
 PointCloud parse_ply(std::string_view bytes, const std::string& origin = "<string>");
 PointCloud read_ply(const std::string& path);
 void write_ply(const std::string& path, const PointCloud& cloud, PlyFormat format, bool as_double = false);
+// PCD v0.7 (the Point Cloud Library's format): DATA ascii or binary (binary_compressed is
+// rejected), fields x y z as single floats or doubles (TYPE F), optional packed rgb / rgba
+// (4 bytes, F or U: 0x00RRGGBB), other fields skipped; WIDTH × HEIGHT must equal POINTS and
+// VIEWPOINT must be the identity (the points are in the camera frame). Errors as for PLY.
+PointCloud parse_pcd(std::string_view bytes, const std::string& origin = "<string>");
+PointCloud read_pcd(const std::string& path);
+void write_pcd(const std::string& path, const PointCloud& cloud, bool binary);
+// read_ply or read_pcd by the file's extension.
+PointCloud read_point_cloud(const std::string& path);
 // The camera-frame cloud of a depth image (valid pixels only), with colours when given.
 PointCloud depth_to_cloud(const CameraInfo& cam, const DepthImage& depth, const RgbImage* colour);
 struct ProjectionStats {
