@@ -301,6 +301,12 @@ def make_plan(ep, predictor=None, instruction=None, use_oracle=False):
             "home": HOME, "speed_mps": 0.2, "tol_m": 0.02, "grasp_tol_m": 0.02, "grasp_reach_m": 0.12,
             "assignment": {"learned": learned, "exact_search": exact, "agree": learned == exact if exact else None},
             "phases": add_swings(assign.cell(), phases_from_trace(phases, any(st.get("slow") for st in steps))) if ok else []}
+    # the kinematic grasp's 3-D reach covers every planned grasp offset (TCP above the object's
+    # centre; up to 0.12 m for the BarrettHand over a flat object) plus the 2 cm waypoint tolerance
+    centres = {o["id"]: o["xyz"] for o in objects}
+    offs = [math.dist(w["xyz"], centres[w["object"]]) for ph in plan["phases"] for wl in ph["arms"].values() for w in wl
+            if w["action"] == "grasp" and w["object"] in centres]
+    plan["grasp_reach_m"] = round(max([0.12] + [d + plan["tol_m"] for d in offs]), 4)
     return g, xml, plan, scene_json(objects, f"{ep.get('family', 'demo')}_{ep.get('seed', 0)}")
 
 
