@@ -51,5 +51,7 @@ if(TARGET semsafe-perceive)
     SEMSAFE_PERCEIVE="$<TARGET_FILE:semsafe-perceive>"
     SEMSAFE_DDS_TEST_LOG_DIR="${_dds_logs}")
   add_dependencies(dds_watch_test semsafe-semantic-node semsafe-control-node semsafe-perceive)
-  set_tests_properties(dds_watch_test PROPERTIES TIMEOUT 120)
+  # RUN_SERIAL: the perception stream renders and perceives at full CPU for ≈ 10 s; it must not
+  # share the 2 cores with the 500 Hz timing tests (dds_nodes/control/e2e).
+  set_tests_properties(dds_watch_test PROPERTIES TIMEOUT 120 RUN_SERIAL TRUE)
 endif()
