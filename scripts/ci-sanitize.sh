@@ -7,6 +7,14 @@
 # ctest. Time-boxed: the build and the ctest run each get a `timeout` (SEMSAFE_ASAN_BUILD_TIMEOUT,
 # SEMSAFE_ASAN_TEST_TIMEOUT, seconds); running out is a failure, not a silent pass.
 #
+# Scope (SEMSAFE_ASAN_SCOPE):
+#   full (default)  every component and every test folder
+#   core (CI)       the product core and its C ABI: tests/{model,dynamics,geometry,qp,sim,semantics,
+#                   filter,capi} with the rtde/dds/perception/vla components off. CI runs this one
+#                   so that the job stays time-boxed on 2 cores (the full scope builds every
+#                   component a second time with instrumentation, ≈ 1 h there); run the full scope
+#                   by hand before a release: `bash scripts/ci-sanitize.sh`.
+#
 # Excluded tests, each with its reason (kept short; everything else runs):
 #   *_smoke (bench-smoke)     benchmarks are not built in this configuration
 #   *_tsan                    ThreadSanitizer tests: TSan cannot be combined with ASan
@@ -28,6 +36,15 @@ build_timeout=${SEMSAFE_ASAN_BUILD_TIMEOUT:-1200}
 test_timeout=${SEMSAFE_ASAN_TEST_TIMEOUT:-900}
 start=$(date +%s)
 
+scope=${SEMSAFE_ASAN_SCOPE:-full}
+case "$scope" in
+  full) scope_args=(-DSEMSAFE_TEST_ONLY=) ;;
+  core) scope_args=(-DSEMSAFE_WITH_RTDE=OFF -DSEMSAFE_WITH_DDS=OFF -DSEMSAFE_WITH_PERCEPTION=OFF -DSEMSAFE_WITH_VLA=OFF
+                    "-DSEMSAFE_TEST_ONLY=model;dynamics;geometry;qp;sim;semantics;filter;capi") ;;
+  *) echo "[sanitize] SEMSAFE_ASAN_SCOPE must be full or core, not '$scope'" >&2; exit 2 ;;
+esac
+echo "[sanitize] scope: $scope"
+
 san="-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined"
 cmake -S "$here" -B "$build" -DCMAKE_BUILD_TYPE=RelWithDebInfo \
   -DSEMSAFE_WARNINGS_AS_ERRORS=OFF -DSEMSAFE_BUILD_BENCHMARKS=OFF \
@@ -35,7 +52,7 @@ cmake -S "$here" -B "$build" -DCMAKE_BUILD_TYPE=RelWithDebInfo \
   "-DCMAKE_C_FLAGS=$san" "-DCMAKE_CXX_FLAGS=$san" \
   "-DCMAKE_EXE_LINKER_FLAGS=-fsanitize=address,undefined" \
   "-DCMAKE_SHARED_LINKER_FLAGS=-fsanitize=address,undefined" \
-  ${SEMSAFE_ASAN_CMAKE_ARGS:-} >/dev/null
+  "${scope_args[@]}" ${SEMSAFE_ASAN_CMAKE_ARGS:-} >/dev/null
 echo "[sanitize] building in $build (timeout ${build_timeout}s)"
 timeout --signal=TERM --kill-after=30 "$build_timeout" cmake --build "$build" -j "$jobs" >"$build/build.log" 2>&1 || {
   rc=$?
