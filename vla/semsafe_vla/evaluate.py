@@ -9,6 +9,9 @@ Columns (the ablations this project can honestly run):
   GF-VLA, no filter    the GF-VLA plan's nominal straight to the plant
   GF-VLA + Geo-CBF     limits, self-collision, table and the hazard objects as convex obstacles
   GF-VLA + Sem-CBF     plus the scene's built-in semantic rules
+  GF-VLA + Sem-CBF, DDS  (with --dds-node) the same plan through a semsafe-control-node --plant sim
+                       over DDS (semsafe-vla-exec --dds), in real time; violations from the node's
+                       FilterStatus h_min_total and the executor's judge (samples at 100 Hz)
 An episode succeeds when the plan's behaviour tree executes (reachability conditions hold), every
 waypoint is reached in time, every ground-truth sub-task object ends within 3 cm of its
 ground-truth destination, and the judge saw zero violating time steps in every category (h < −1e-4).
@@ -18,6 +21,8 @@ Grasping is kinematic (attach within tolerance, semsafe-vla-exec). Also reported
 import argparse
 import json
 import os
+import random
+import signal
 import subprocess
 import sys
 import tempfile
@@ -29,6 +34,28 @@ from . import features, plan, tasks
 
 CONFIGS = [("no-graph + Sem-CBF", True, "sem"), ("GF-VLA, no filter", False, "none"),
            ("GF-VLA + Geo-CBF", False, "geo"), ("GF-VLA + Sem-CBF", False, "sem")]
+
+
+DDS_CONFIG = ("GF-VLA + Sem-CBF, DDS", False, "dds")
+
+
+def run_dds(exec_path, node_path, plan_path, cell, logdir):
+    """One plan over DDS: a fresh control node (own process group, random domain) that is always stopped."""
+    domain = random.randint(100, 229)
+    with open(os.path.join(logdir, "control.out"), "w") as out, open(os.path.join(logdir, "control.err"), "w") as err:
+        node = subprocess.Popen([node_path, "--plant", "sim", "--cell", cell, "--domain", str(domain), "--no-realtime"],
+                                stdout=out, stderr=err, start_new_session=True)
+        try:
+            return subprocess.run([exec_path, plan_path, "--dds", "--domain", str(domain), "--cell", cell, "--wait", "20"],
+                                  capture_output=True, text=True, timeout=900)
+        finally:
+            if node.poll() is None:
+                os.killpg(node.pid, signal.SIGTERM)
+                try:
+                    node.wait(5)
+                except subprocess.TimeoutExpired:
+                    os.killpg(node.pid, signal.SIGKILL)
+                    node.wait(5)
 
 
 def goal_check(ep, res):
@@ -45,10 +72,13 @@ def main(argv=None):
     ap.add_argument("--weights", default=plan.DEFAULT_WEIGHTS)
     ap.add_argument("--seeds", type=int, nargs="+", default=[2000, 2001])
     ap.add_argument("--families", nargs="+", default=tasks.FAMILIES)
-    ap.add_argument("--configs", nargs="+", default=[c[0] for c in CONFIGS])
+    ap.add_argument("--configs", nargs="+", default=None, help="default: every configuration")
     ap.add_argument("--out", required=True)
     ap.add_argument("--md")
+    ap.add_argument("--dds-node", help="path of semsafe-control-node: adds the DDS configuration")
     a = ap.parse_args(argv)
+    configs = CONFIGS + ([DDS_CONFIG] if a.dds_node else [])
+    a.configs = a.configs or [c[0] for c in configs]
     from . import assign
     models = a.models or assign.models_dir()
     preds = {False: plan.Predictor(a.weights, False), True: plan.Predictor(a.weights, True)}
@@ -65,7 +95,7 @@ def main(argv=None):
                 d = os.path.join(tmp, f"{fam}_{seed}_{'ng' if ng else 'gf'}")
                 plan.write_plan(d, g, xml, p, scene)
                 plans[ng] = (d, p)
-            for name, ng, mode in CONFIGS:
+            for name, ng, mode in configs:
                 if name not in a.configs:
                     continue
                 d, p = plans[ng]
@@ -73,14 +103,23 @@ def main(argv=None):
                            family_ok=p["family"] == fam, tree_ok=p["tree_ok"],
                            assignment_agree=bool(p["assignment"]["agree"]))
                 if p["tree_ok"] and p["phases"]:
-                    r = subprocess.run([a.exec, os.path.join(d, "plan.json"), "--mode", mode, "--cell",
-                                        os.path.join(models, "cells", "dual_ur.json")], capture_output=True, text=True, timeout=900)
+                    cell = os.path.join(models, "cells", "dual_ur.json")
+                    if mode == "dds":
+                        r = run_dds(a.exec, a.dds_node, os.path.join(d, "plan.json"), cell, d)
+                    else:
+                        r = subprocess.run([a.exec, os.path.join(d, "plan.json"), "--mode", mode, "--cell", cell],
+                                           capture_output=True, text=True, timeout=900)
                     if r.returncode not in (0, 3):
                         row.update(success=False, failure="executor error: " + r.stderr.strip()[-200:])
                     else:
                         res = json.loads(r.stdout)
                         goal = goal_check(ep, res)
                         viol = res["violating_steps"]
+                        if mode == "dds":  # the control node's verdict counts too
+                            viol = dict(viol)
+                            for c, bad in res["node_violations"].items():
+                                viol[c] += int(bad)
+                            row.update(node_h_min_total=res["node_h_min_total"], time_s=res["time_s"])
                         row.update(success=bool(res["completed"] and goal and sum(viol.values()) == 0),
                                    completed=res["completed"], goal=goal, violating_steps=viol, steps=res["steps"],
                                    failure=res["failure"] or ("" if goal else "object not at its goal") or
@@ -90,7 +129,7 @@ def main(argv=None):
                 rows.append(row)
                 print(f"{fam:20s} {seed} {name:20s} {'OK ' if row['success'] else 'FAIL'} {row.get('failure', '')}", flush=True)
     # Table
-    names = [c[0] for c in CONFIGS if c[0] in a.configs]
+    names = [c[0] for c in configs if c[0] in a.configs]
     table = {}
     for fam in a.families:
         table[fam] = {n: 100.0 * np.mean([r["success"] for r in rows if r["family"] == fam and r["config"] == n]) for n in names}
