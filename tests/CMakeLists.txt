@@ -15,6 +15,11 @@ else()
   set(SEMSAFE_ALLOC_COUNTER_SOURCE ${CMAKE_CURRENT_SOURCE_DIR}/support/alloc_counter.cpp)
 endif()
 add_library(semsafe_test_support STATIC ${SEMSAFE_ALLOC_COUNTER_SOURCE} support/test_paths.cpp)
+if(CMAKE_CXX_FLAGS MATCHES "sanitize=address")
+  # statistical tests (hundreds of closed-loop episodes) run a tenth of their episodes under the
+  # sanitizers, which check memory and UB, not statistics (ASan+UBSan run them ~15× slower)
+  target_compile_definitions(semsafe_test_support PUBLIC SEMSAFE_SANITIZER_BUILD=1)
+endif()
 target_include_directories(semsafe_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/support)
 target_compile_definitions(semsafe_test_support PUBLIC
   SEMSAFE_TEST_MODELS_DIR="${PROJECT_SOURCE_DIR}/models"

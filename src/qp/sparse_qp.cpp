@@ -142,8 +142,9 @@ struct SparseQpSolver::Workspace {
     }
     factor = polish ? Factor::kPolish : Factor::kAdmm;
     if (!polish) {
-      std::memcpy(P_fact.data(), prob->P_upper.values, sizeof(double) * P_fact.size());
-      std::memcpy(A_fact.data(), prob->A.values, sizeof(double) * A_fact.size());
+      // (an empty P or A may come with null value arrays: memcpy needs valid pointers even for 0 bytes)
+      if (P_fact.size() > 0) std::memcpy(P_fact.data(), prob->P_upper.values, sizeof(double) * P_fact.size());
+      if (A_fact.size() > 0) std::memcpy(A_fact.data(), prob->A.values, sizeof(double) * A_fact.size());
       rho_fact = rho_inv;
     }
     return true;

@@ -191,7 +191,11 @@ TEST_P(BothLevels, ForwardInvarianceUnderAdversarialNominal) {
   CellFilter f(cell(), level, s, semsafe::testing::cell_environment());
   semsafe::testing::Plant plant(cell(), level, s.period_s);
   std::mt19937 rng(level == FilterLevel::kTorque ? 21 : 12);
+#if defined(SEMSAFE_SANITIZER_BUILD)
+  const int starts = 20, steps = 1000;  // sanitizer build (tests/CMakeLists.txt): memory/UB, not statistics
+#else
   const int starts = 200, steps = 1000;  // 2 s each at 500 Hz
+#endif
   Eigen::VectorXd cmd(f.dof()), zero = Eigen::VectorXd::Zero(f.dof());
   double min_h[kNumBarrierCategories] = {1e9, 1e9, 1e9, 1e9};
   int episodes = 0, modified_steps = 0, slack_steps = 0, fallback_steps = 0;
