@@ -814,9 +814,11 @@ struct CellFilter::Impl {
     }
   }
 
-  // A held object is part of the arm for the table: its lowest vertices keep margin_env_m above
-  // the table plane (the arm's own capsules have C_env table rows; the object it carries would
-  // otherwise be pushed into the table by a low target). Built from the scene's grasps.
+  // A held object is part of the arm for the table: its lowest vertices may touch the table but
+  // not be pushed into it (the arm's own capsules have C_env table rows; the object it carries
+  // would otherwise be driven into the table by a low target). h = z − table + kHeldTableContact:
+  // an object is grasped from and placed onto the table, so contact (and the 2 mm by which a
+  // modelled object may sit in it) is allowed, not the clearance the arm keeps. From the grasps.
   void held_table_rows(const semantics::CompiledScene& scene, const Eigen::VectorXd& qd) noexcept {
     const auto objects = scene.objects();
     const int narms = static_cast<int>(std::min<std::size_t>(arms.size(), semantics::kMaxArms));
@@ -858,7 +860,8 @@ struct CellFilter::Impl {
         const int v = low[static_cast<std::size_t>(c)];
         if (v < 0) continue;
         const geometry::DistanceResult re = torque ? table_query(held_world_eps.vertex(v)) : geometry::DistanceResult{};
-        distance_row(table_query(held_world.vertex(v)), torque ? &re : nullptr, a, tcp_link, 0.0, s.margin_env_m, qd,
+        constexpr double kHeldTableContact = 0.002;  // [m]
+        distance_row(table_query(held_world.vertex(v)), torque ? &re : nullptr, a, tcp_link, 0.0, -kHeldTableContact, qd,
                      held_table_names[static_cast<std::size_t>(a)].c_str(), detail[c]);
       }
     }

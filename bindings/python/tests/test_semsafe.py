@@ -475,8 +475,9 @@ def test_scene_safety_limits_plain_equals_json(cell):
 def test_held_object_stays_above_the_table(cell, level):
     """The UR5e holds the cup of plain_scene() (9 x 9 x 15 cm box, centre 10 cm beyond the TCP along
     the tool axis) and its nominal goes to 1.5 cm above the table. Independent check: the cup's
-    lowest corner from the simulator's TCP pose and the grasp. With the scene the filter keeps it
-    margin_env (2 cm) above the table; without it (the peer) the cup goes into the table."""
+    lowest corner from the simulator's TCP pose and the grasp. With the scene the filter lets it
+    touch the table (held objects are grasped from and placed onto it; 2 mm contact allowance) but
+    not go into it; without the scene (the peer) the cup goes 9-14 cm into the table."""
     objects, grasps, _ = plain_scene()
     corners = np.asarray(CUP, dtype=float).reshape(-1, 3) + np.array([0.0, 0.0, 0.1])
 
@@ -504,7 +505,7 @@ def test_held_object_stays_above_the_table(cell, level):
     free, kept = run(False), run(True)
     print(f"{level}: lowest cup corner without the scene {free:+.4f} m, with it {kept:+.4f} m")
     assert free < 0.0, free                     # the nominal really pushes the cup into the table
-    assert kept >= 0.02 - 1e-4, (level, kept)   # margin_env_m = 0.02
+    assert -0.002 - 1e-4 <= kept < 0.01, (level, kept)  # down to the table (the target asks for more), not into it
 
 
 def test_runtime_settings_reduced_mode_and_gravity(cell):
