@@ -58,41 +58,24 @@ struct Element {
   std::vector<Property> props;
 };
 
+template <class T>
+double load(const unsigned char* p) {
+  T v;
+  std::memcpy(&v, p, sizeof v);
+  return static_cast<double>(v);
+}
+
 double read_le(const unsigned char* p, PType t) {
   static_assert(std::endian::native == std::endian::little, "PLY binary reader assumes a little-endian host");
   switch (t) {
-    case PType::kI8: return static_cast<double>(static_cast<std::int8_t>(p[0]));
-    case PType::kU8: return static_cast<double>(p[0]);
-    case PType::kI16: {
-      std::int16_t v;
-      std::memcpy(&v, p, 2);
-      return v;
-    }
-    case PType::kU16: {
-      std::uint16_t v;
-      std::memcpy(&v, p, 2);
-      return v;
-    }
-    case PType::kI32: {
-      std::int32_t v;
-      std::memcpy(&v, p, 4);
-      return v;
-    }
-    case PType::kU32: {
-      std::uint32_t v;
-      std::memcpy(&v, p, 4);
-      return v;
-    }
-    case PType::kF32: {
-      float v;
-      std::memcpy(&v, p, 4);
-      return v;
-    }
-    case PType::kF64: {
-      double v;
-      std::memcpy(&v, p, 8);
-      return v;
-    }
+    case PType::kI8: return load<std::int8_t>(p);
+    case PType::kU8: return load<std::uint8_t>(p);
+    case PType::kI16: return load<std::int16_t>(p);
+    case PType::kU16: return load<std::uint16_t>(p);
+    case PType::kI32: return load<std::int32_t>(p);
+    case PType::kU32: return load<std::uint32_t>(p);
+    case PType::kF32: return load<float>(p);
+    case PType::kF64: return load<double>(p);
   }
   return 0;
 }

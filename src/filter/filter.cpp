@@ -814,6 +814,29 @@ struct CellFilter::Impl {
     }
   }
 
+  // Indices of the K vertices of `poly` with the smallest key(vertex), ascending; −1 where fewer
+  // than K vertices have a finite key. Insertion into a fixed array: no allocation.
+  template <int K, class Key>
+  static std::array<int, K> smallest_vertices(const geometry::ConvexPolytope& poly, Key key) noexcept {
+    std::array<double, K> best_d;
+    std::array<int, K> best_v;
+    best_d.fill(std::numeric_limits<double>::infinity());
+    best_v.fill(-1);
+    for (int v = 0; v < poly.num_vertices(); ++v) {
+      const double d = key(poly.vertex(v));
+      int slot = K - 1;
+      if (!(d < best_d[static_cast<std::size_t>(slot)])) continue;
+      while (slot > 0 && best_d[static_cast<std::size_t>(slot - 1)] > d) {
+        best_d[static_cast<std::size_t>(slot)] = best_d[static_cast<std::size_t>(slot - 1)];
+        best_v[static_cast<std::size_t>(slot)] = best_v[static_cast<std::size_t>(slot - 1)];
+        --slot;
+      }
+      best_d[static_cast<std::size_t>(slot)] = d;
+      best_v[static_cast<std::size_t>(slot)] = v;
+    }
+    return best_v;
+  }
+
   // A held object is part of the arm for the table: its lowest vertices may touch the table but
   // not be pushed into it (the arm's own capsules have C_env table rows; the object it carries
   // would otherwise be driven into the table by a low target). h = z − table + kHeldTableContact:
@@ -834,18 +857,7 @@ struct CellFilter::Impl {
       const bool torque = level == FilterLevel::kTorque;
       if (torque) held_world_eps = shape.transformed(Te.linear(), Te.translation());
       constexpr int kLowest = 4;
-      std::array<int, kLowest> low;
-      low.fill(-1);
-      for (int v = 0; v < held_world.num_vertices(); ++v) {
-        int slot = kLowest - 1;
-        const double z = held_world.vertex(v).z();
-        if (low[static_cast<std::size_t>(slot)] >= 0 && z >= held_world.vertex(low[static_cast<std::size_t>(slot)]).z()) continue;
-        while (slot > 0 && (low[static_cast<std::size_t>(slot - 1)] < 0 || held_world.vertex(low[static_cast<std::size_t>(slot - 1)]).z() > z)) {
-          low[static_cast<std::size_t>(slot)] = low[static_cast<std::size_t>(slot - 1)];
-          --slot;
-        }
-        low[static_cast<std::size_t>(slot)] = v;
-      }
+      const std::array<int, kLowest> low = smallest_vertices<kLowest>(held_world, [](const Vec3& p) { return p.z(); });
       static const char* detail[kLowest] = {" [lowest vertex 1]", " [lowest vertex 2]", " [lowest vertex 3]", " [lowest vertex 4]"};
       auto table_query = [&](const Vec3& p) {
         geometry::DistanceResult r;
@@ -927,24 +939,11 @@ struct CellFilter::Impl {
             // lies parallel to the region's face, the hull witness is the middle of the contact
             // and moves with the mean of its corners; the vertex rows keep each corner out.
             constexpr int kNearest = 4;
-            std::array<double, kNearest> best_d;
-            std::array<int, kNearest> best_v;
-            best_d.fill(std::numeric_limits<double>::infinity());
-            best_v.fill(-1);
-            for (int v = 0; v < held_world.num_vertices(); ++v) {
-              const geometry::Sphere pt{held_world.vertex(v), 0.0};
+            const std::array<int, kNearest> best_v = smallest_vertices<kNearest>(held_world, [&](const Vec3& p) {
+              const geometry::Sphere pt{p, 0.0};
               const geometry::DistanceResult rv = keep_out ? geometry::distance(obj->shape, pt) : geometry::distance(prism, pt);
-              if (!rv.ok()) continue;
-              int slot = kNearest - 1;
-              if (rv.distance >= best_d[static_cast<std::size_t>(slot)]) continue;
-              while (slot > 0 && best_d[static_cast<std::size_t>(slot - 1)] > rv.distance) {
-                best_d[static_cast<std::size_t>(slot)] = best_d[static_cast<std::size_t>(slot - 1)];
-                best_v[static_cast<std::size_t>(slot)] = best_v[static_cast<std::size_t>(slot - 1)];
-                --slot;
-              }
-              best_d[static_cast<std::size_t>(slot)] = rv.distance;
-              best_v[static_cast<std::size_t>(slot)] = v;
-            }
+              return rv.ok() ? rv.distance : std::numeric_limits<double>::infinity();
+            });
             static const char* corner[kNearest] = {" [held corner 1]", " [held corner 2]", " [held corner 3]", " [held corner 4]"};
             for (int c = 0; c < kNearest; ++c) {
               if (best_v[static_cast<std::size_t>(c)] < 0) continue;
