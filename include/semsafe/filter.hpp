@@ -96,6 +96,12 @@ struct FilterSettings {
   // the sampled-data and linearisation errors of a sustained push (~0.3 mm at 500 Hz) stay on the
   // safe side; h in the diagnostics is the rule's own value.
   double semantic_robustness_m = 1e-3;
+  // C_self / C_env rows act this far inside their boundary [m]: a contact held while sliding
+  // along a curved surface (capsule on capsule, capsule end on an obstacle edge) leaves the
+  // held-command period's curvature error, measured at −2.7 µm over 10 s adversarial episodes
+  // (tests/filter ForwardInvariance) without it. h in the diagnostics is the geometric value.
+  // Not in the C ABI settings struct (the default applies there).
+  double geometric_robustness_m = 1e-4;
   // Torque level: C_sem speed rows (speed_near, TCP/elbow speed and momentum limits) act this
   // fraction of their bound below it. Γ is held over the period while the Jacobian keeps turning,
   // so a row held active drifts (≈ jerk·T/2, which grows with the speed itself), and the first-

@@ -35,7 +35,9 @@ struct ArmWork {
   Eigen::VectorXd qdd_corr;    // ½(q̈(t+T) − q̈(t)) under the previous command
   Eigen::VectorXd q1, qd1, uprev;
   Matrix6Xd WJ;                // W_o J scratch
-  Matrix6Xd zw;                // per joint k: (z_k, o_k × z_k), the joint's unit twist in the world (Plücker)
+  Eigen::MatrixXd zwT;         // dof×6, row k: (z_k, o_k × z_k), joint k's unit twist in the world (Plücker);
+                               // column-major, so each Plücker component is contiguous over the joints
+  Eigen::MatrixXd link_mask;   // dof×dof, column i: 1 for the joints that move link i, else 0
   Eigen::MatrixXd Jplus;       // manipulability: J⁺ = Jᵀ (J Jᵀ)⁻¹ (dof×6)
   Eigen::VectorXd wgrad;       // manipulability: ∂w/∂q (dof), scratch
   std::vector<std::uint64_t> ancestors;  // bit k of ancestors[i]: joint k moves joint i (k = i included)
@@ -71,6 +73,8 @@ struct CellFilter::Impl {
   std::vector<CollisionBody> bodies;
   std::vector<geometry::Capsule> world;  // bodies in world coordinates, updated per step
   std::vector<geometry::Capsule> world_eps;  // the same at q + ε q̇ (torque level)
+  std::vector<Vec3> world_center;            // per body: its bounding sphere (axis midpoint, half length + radius)
+  std::vector<double> world_bound;
   static constexpr double kDriftEps = 1e-5;  // [s]
   std::vector<double> obstacle_radius;   // bounding sphere of each static obstacle about its centroid
   std::vector<std::pair<int, int>> self_pairs;
@@ -104,6 +108,8 @@ struct CellFilter::Impl {
     if (cell.robots.empty()) throw Error(ErrorCode::kInvalidArgument, "filter: the cell has no robots");
     if (!(s.period_s > 0.0) || !std::isfinite(s.period_s)) throw Error(ErrorCode::kInvalidArgument, "filter: period_s must be > 0");
     if (s.max_rows < 1) throw Error(ErrorCode::kInvalidArgument, "filter: max_rows must be >= 1");
+    if (!(s.geometric_robustness_m >= 0.0) || !std::isfinite(s.geometric_robustness_m))
+      throw Error(ErrorCode::kInvalidArgument, "filter: geometric_robustness_m must be finite and >= 0");
     for (std::size_t i = 0; i < cell.robots.size(); ++i) {
       ArmWork a;
       a.model = &cell.robots[i].model;
@@ -120,7 +126,8 @@ struct CellFilter::Impl {
       a.tmp = Eigen::VectorXd::Zero(a.dof);
       a.tmp2 = Eigen::VectorXd::Zero(a.dof);
       a.WJ = Matrix6Xd::Zero(6, a.dof);
-      a.zw = Matrix6Xd::Zero(6, a.dof);
+      a.zwT = Eigen::MatrixXd::Zero(a.dof, 6);
+      a.link_mask = Eigen::MatrixXd::Zero(a.dof, a.dof);
       a.ahead = std::make_unique<Data>(*a.model);
       a.qdd_corr = a.q1 = a.qd1 = a.uprev = Eigen::VectorXd::Zero(a.dof);
       a.S = Eigen::MatrixXd::Zero(a.dof, a.dof);
@@ -129,7 +136,10 @@ struct CellFilter::Impl {
       if (a.dof > 64) throw Error(ErrorCode::kCapacity, "filter: an arm has more than 64 joints");
       a.ancestors.assign(static_cast<std::size_t>(a.dof), 0);
       for (int j = 0; j < a.dof; ++j)
-        for (int k = j; k >= 0; k = a.model->compiled(k).parent) a.ancestors[static_cast<std::size_t>(j)] |= std::uint64_t{1} << k;
+        for (int k = j; k >= 0; k = a.model->compiled(k).parent) {
+          a.ancestors[static_cast<std::size_t>(j)] |= std::uint64_t{1} << k;
+          a.link_mask(k, j) = 1.0;
+        }
       n += a.dof;
       arms.push_back(std::move(a));
     }
@@ -141,6 +151,8 @@ struct CellFilter::Impl {
     }
     world.resize(bodies.size());
     world_eps.resize(bodies.size());
+    world_center.resize(bodies.size());
+    world_bound.resize(bodies.size());
     grad = Eigen::VectorXd::Zero(n);
     P = Eigen::MatrixXd::Zero(n, n);
     qvec = Eigen::VectorXd::Zero(n);
@@ -281,11 +293,23 @@ struct CellFilter::Impl {
   //   n · (z_k × (p − o_k)) = z_k · (p × n) + (o_k × z_k) · n.
   void add_point_gradient(const ArmWork& a, int link, const Vec3& p, const Vec3& nrm, double sign, Eigen::VectorXd& row) const noexcept {
     const Vec3 mom = sign * p.cross(nrm), force = sign * nrm;
+    const double w[6] = {mom[0], mom[1], mom[2], force[0], force[1], force[2]};
     double* out = row.data() + a.offset;
-    const double* zw = a.zw.data();
-    for (int k = link; k >= 0; k = a.model->compiled(k).parent) {
-      const double* t = zw + 6 * k;
-      out[k] += t[0] * mom[0] + t[1] * mom[1] + t[2] * mom[2] + t[3] * force[0] + t[4] * force[1] + t[5] * force[2];
+    const double* mask = a.link_mask.data() + static_cast<Eigen::Index>(link) * a.dof;
+    switch (a.dof) {  // the joint loop vectorises with the dof known at compile time
+      case 6: twist_pairing<6>(a.zwT.data(), mask, w, out, 6); break;
+      case 7: twist_pairing<7>(a.zwT.data(), mask, w, out, 7); break;
+      default: twist_pairing<0>(a.zwT.data(), mask, w, out, a.dof); break;
+    }
+  }
+  // out[k] += mask[k] · Σ_i zwT(k, i) w_i over the joints k (D = dof at compile time, 0: run time).
+  template <int D>
+  static void twist_pairing(const double* zwT, const double* mask, const double (&w)[6], double* out, int dof_rt) noexcept {
+    const int dof = D > 0 ? D : dof_rt;
+    for (int k = 0; k < dof; ++k) {
+      double acc = zwT[k] * w[0];
+      for (int i = 1; i < 6; ++i) acc += zwT[i * dof + k] * w[i];
+      out[k] += mask[k] * acc;
     }
   }
 
@@ -294,8 +318,11 @@ struct CellFilter::Impl {
     const Data& d = *a.data;
     for (int k = 0; k < a.dof; ++k) {
       const auto K = static_cast<std::size_t>(k);
-      a.zw.col(k).head<3>() = d.axis[K];
-      a.zw.col(k).tail<3>() = d.p[K].cross(d.axis[K]);
+      const Vec3 m = d.p[K].cross(d.axis[K]);
+      for (int i = 0; i < 3; ++i) {
+        a.zwT(k, i) = d.axis[K][i];
+        a.zwT(k, 3 + i) = m[i];
+      }
     }
   }
 
@@ -353,13 +380,18 @@ struct CellFilter::Impl {
     const ClassK& k = s.class_k[static_cast<std::size_t>(c)];
     double* dst = rows.A.data() + r;
     const Eigen::Index ld = rows.A.outerStride();
-    for (int j = 0; j < n; ++j) dst[j * ld] = grad[j];
     if (level == FilterLevel::kVelocity) {
       rows.b[r] = -k.gamma * h - hdot_extra;
     } else {
       const double hdot = grad.dot(qd) + hdot_extra;
       rows.b[r] = -k.gamma2 * (hdot + k.gamma1 * h) - k.gamma1 * hdot - bias;
       to_map[static_cast<std::size_t>(r)] = 1;
+    }
+    // copy, and leave grad zero for the next row (build_rows' invariant)
+    double* g = grad.data();
+    for (int j = 0; j < n; ++j, dst += ld) {
+      *dst = g[j];
+      g[j] = 0.0;
     }
   }
 
@@ -460,6 +492,10 @@ struct CellFilter::Impl {
       out[i].a = to_world(d, b.link, b.shape.a);
       out[i].b = to_world(d, b.link, b.shape.b);
       out[i].radius = b.shape.radius;
+      if (!ahead) {
+        world_center[i] = capsule_center(out[i]);
+        world_bound[i] = capsule_bound(out[i]);
+      }
     }
   }
 
@@ -468,8 +504,8 @@ struct CellFilter::Impl {
     rows.clear();
     std::fill(to_map.begin(), to_map.end(), std::uint8_t{0});
     bool ok = true;
+    grad.setZero();  // and zero again after each row's emit(): the rows below only add into it
     for (const RowSpec& sp : specs) {
-      grad.setZero();
       double h = 0.0, extra = 0.0, bias = 0.0;
       bool disabled = false;  // a row that cannot bind (b = −∞), kept so the row layout is fixed
       switch (sp.kind) {
@@ -516,7 +552,8 @@ struct CellFilter::Impl {
           const CollisionBody &A = bodies[static_cast<std::size_t>(sp.body_a)], &B = bodies[static_cast<std::size_t>(sp.body_b)];
           const geometry::Capsule &wa = world[static_cast<std::size_t>(sp.body_a)], &wb = world[static_cast<std::size_t>(sp.body_b)];
           geometry::DistanceResult r;
-          if (!far_field(capsule_center(wa), capsule_bound(wa), wa.radius, capsule_center(wb), capsule_bound(wb), wb.radius, r))
+          const auto ia = static_cast<std::size_t>(sp.body_a), ib = static_cast<std::size_t>(sp.body_b);
+          if (!far_field(world_center[ia], world_bound[ia], wa.radius, world_center[ib], world_bound[ib], wb.radius, r))
             r = geometry::distance(wa, wb);
           if (!r.ok()) {
             ok = false;
@@ -559,8 +596,8 @@ struct CellFilter::Impl {
             // sphere, which contains both end spheres) already covers them: the row is disabled.
             const geometry::ConvexPolytope& ob = env.obstacles[static_cast<std::size_t>(sp.body_a)];
             geometry::DistanceResult rf;
-            if (far_field(ob.centroid(), obstacle_radius[static_cast<std::size_t>(sp.body_a)], 0.0, capsule_center(cap), capsule_bound(cap),
-                          cap.radius, rf)) {
+            const auto ib = static_cast<std::size_t>(sp.body_b);
+            if (far_field(ob.centroid(), obstacle_radius[static_cast<std::size_t>(sp.body_a)], 0.0, world_center[ib], world_bound[ib], cap.radius, rf)) {
               h = rf.distance - s.margin_env_m;
               disabled = true;
               break;
@@ -661,7 +698,9 @@ struct CellFilter::Impl {
       if (r < 0) return false;
       // w(q) is strongly curved near a singularity: its row acts 1 % of w_min inside the boundary
       // so that the discrete-time (sampled) error stays on the safe side; h reports w − w_min.
-      const double h_row = sp.kind == RowKind::kManipulability ? h - 0.01 * s.manipulability_min : h;
+      double h_row = h;
+      if (sp.kind == RowKind::kManipulability) h_row = h - 0.01 * s.manipulability_min;
+      else if (sp.category == BarrierCategory::kSelf || sp.category == BarrierCategory::kEnvironment) h_row = h - s.geometric_robustness_m;
       emit(r, sp.category, h_row, extra, bias, qd);
     }
     build_semantic_rows(qd);
@@ -1255,7 +1294,9 @@ struct CellFilter::Impl {
       // (an actuator capability, not a safety constraint; eq 29 has only the velocity bounds)
       // before relaxing any barrier row.
       const qp::ProblemView relaxed(P, qvec, rows.A.topRows(m), l.head(m), u.head(m), lb_vel, ub_vel);
-      st = hard.solve(relaxed, result);
+      // warm from the same row guess (the bound guess belongs to the acceleration bounds)
+      st = have_warm ? hard.solve(relaxed, result, qp::WarmStart{std::span<const qp::ActiveSide>(warm_rows.data(), static_cast<std::size_t>(m)), {}})
+                     : hard.solve(relaxed, result);
       diag.qp_iterations += result.iterations;
       diag.acceleration_relaxed = st == qp::Status::kSolved;
     }

@@ -81,6 +81,7 @@ DistanceResult distance(const Capsule& a, const Capsule& b) noexcept {
   const auto [s, t] = closest_segment_parameters(a.a, a.b, b.a, b.b);
   const Vec3 p = a.a + s * (a.b - a.a);
   const Vec3 q = b.a + t * (b.b - b.a);
+  if ((q - p).norm() > detail::kTinyLength) return from_cores(p, q, a.radius, b.radius, Vec3::UnitZ());  // fallback unused
   // Fallback when the axes touch: the common perpendicular of the axes (moving b along it is the
   // fastest way out), else any perpendicular of a non-degenerate axis; oriented from a to b.
   const Vec3 da = a.b - a.a;

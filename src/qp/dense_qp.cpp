@@ -34,7 +34,8 @@ struct DenseQpSolver::Workspace {
 
   Eigen::MatrixXd L, J, R;  // N_max × N_max
   Eigen::VectorXd x, qa, lbv, ubv, d, zdir, r, u, w, v, np, b_act;
-  Eigen::VectorXd Ax, row_norm, work_m;
+  Eigen::VectorXd Ax, work_m;
+  mutable Eigen::VectorXd row_norm;  // per solve: ‖n_i‖ once computed, −1 until then (see norm_of_row)
   bool updated_since_solve = false;  // x, u or the active set changed by steps since solve_on_active_set
   std::vector<int> iact;          // active constraint ids, in R's column order
   std::vector<int> slack_of_row;  // −1 for hard rows
@@ -85,11 +86,6 @@ struct DenseQpSolver::Workspace {
     if (k < m) return side_of(id) == 0 ? row_lower(k) : -row_upper(k);
     const int j = k - m;
     return side_of(id) == 0 ? lbv[j] : -ubv[j];
-  }
-
-  double normal_norm(int id) const noexcept {
-    const int k = index_of(id);
-    return k < m ? row_norm[k] : 1.0;
   }
 
   // nᵀx − b at the current x, computed directly (O(n)).
@@ -226,40 +222,48 @@ struct DenseQpSolver::Workspace {
   }
 
   // Cholesky of P_aug into L and J = L⁻ᵀ. Returns false when P_aug is not positive definite.
+  // Both loops run down contiguous columns (column-major storage); the sums are taken in the same
+  // order as the textbook dot-product forms, so the factors do not depend on the loop order.
   bool factorize() noexcept {
     const auto& P = prob->P;
-    double max_diag = 0.0;
-    for (int i = 0; i < N; ++i) {
-      for (int j = 0; j <= i; ++j) {
-        L(i, j) = (i < n) ? P(i, j) : (i == j ? qa_quadratic(i - n) : 0.0);
-      }
+    for (int j = 0; j < N; ++j) {
+      double* lj = &L(0, j);
+      for (int i = j; i < N; ++i) lj[i] = (i < n) ? P(i, j) : (i == j ? qa_quadratic(i - n) : 0.0);
     }
-    (void)max_diag;
+    // Left-looking: column k of L from the columns before it.
     // A pivot below 1e-12 of its diagonal entry means P is singular or indefinite to working
     // precision (condition numbers up to ~1e12 pass).
     for (int k = 0; k < N; ++k) {
-      const double diag = L(k, k);
-      double dk = diag;
-      for (int j = 0; j < k; ++j) dk -= L(k, j) * L(k, j);
+      double* lk = &L(0, k);
+      const double diag = lk[k];
+      for (int j = 0; j < k; ++j) {
+        const double* lj = &L(0, j);
+        const double lkj = lj[k];
+        if (lkj == 0.0) continue;  // block-diagonal P (one block per arm): half the columns are zero
+        for (int i = k; i < N; ++i) lk[i] -= lj[i] * lkj;
+      }
+      const double dk = lk[k];
       if (!(diag > 0.0) || !(dk > 1e-12 * diag)) return false;
       const double lkk = std::sqrt(dk);
-      L(k, k) = lkk;
-      for (int i = k + 1; i < N; ++i) {
-        double acc = L(i, k);
-        for (int j = 0; j < k; ++j) acc -= L(i, j) * L(k, j);
-        L(i, k) = acc / lkk;
-      }
+      lk[k] = lkk;
+      for (int i = k + 1; i < N; ++i) lk[i] /= lkk;
     }
-    // J = L⁻ᵀ (upper triangular): column c of L⁻¹ by forward substitution, stored as row c of J.
+    // J = L⁻ᵀ (upper triangular): column c of L⁻¹ by forward substitution into column c of J,
+    // then the block is transposed in place.
     J.topLeftCorner(N, N).setZero();
     for (int c = 0; c < N; ++c) {
-      J(c, c) = 1.0 / L(c, c);
-      for (int i = c + 1; i < N; ++i) {
-        double acc = 0.0;
-        for (int k = c; k < i; ++k) acc -= L(i, k) * J(c, k);
-        J(c, i) = acc / L(i, i);
+      double* xc = &J(0, c);
+      xc[c] = 1.0;
+      for (int k = c; k < N; ++k) {
+        const double xk = xc[k] / L(k, k);
+        xc[k] = xk;
+        if (xk == 0.0) continue;
+        const double* lk = &L(0, k);
+        for (int i = k + 1; i < N; ++i) xc[i] -= lk[i] * xk;
       }
     }
+    for (int i = 0; i < N; ++i)
+      for (int j = i + 1; j < N; ++j) std::swap(J(i, j), J(j, i));
     return true;
   }
 
@@ -281,8 +285,9 @@ struct DenseQpSolver::Workspace {
     int best = kNone, best_eq = kNone;
     double best_v = 0.0, best_eq_v = 0.0, best_val = 0.0, best_eq_val = 0.0;
     auto consider = [&](int id, double val, double lim, double nrm, bool eq) {
+      // violated: val/nrm < −tol (|lim|/nrm + xinf), i.e. val < −tol (|lim| + xinf nrm), nrm > 0
+      if (!(val < -tol * (std::abs(lim) + xinf * nrm))) return;
       const double vn = val / nrm;
-      if (!(vn < -tol * (std::abs(lim) / nrm + xinf))) return;
       if (eq) {
         if (vn < best_eq_v) {
           best_eq_v = vn;
@@ -295,15 +300,20 @@ struct DenseQpSolver::Workspace {
         best_val = val;
       }
     };
+    const double* lo_v = prob->l.data();
+    const double* hi_v = prob->u.data();
     for (int i = 0; i < m; ++i) {
       if (row_state[size_t(i)] != 0) continue;
       const int sl = slack_of_row[size_t(i)];
       const double t = sl == kNone ? 0.0 : x[n + sl];
-      const double lo = row_lower(i), hi = row_upper(i);
+      const double lo = lo_v[i], hi = hi_v[i];
+      // an infinite limit gives +∞ here, never a violation
+      const double v_lo = Ax[i] + t - lo, v_hi = hi - Ax[i] + t;
+      if (!(v_lo < 0.0) && !(v_hi < 0.0)) continue;  // the common case: both sides satisfied
       const bool eq = sl == kNone && lo == hi;
-      const double nrm = row_norm[i];
-      if (lo != -kInf) consider(2 * i, Ax[i] + t - lo, lo, nrm, eq);
-      if (hi != kInf) consider(2 * i + 1, hi - Ax[i] + t, hi, nrm, eq);
+      const double nrm = norm_of_row(i);
+      if (lo != -kInf) consider(2 * i, v_lo, lo, nrm, eq);
+      if (hi != kInf) consider(2 * i + 1, v_hi, hi, nrm, eq);
     }
     for (int j = 0; j < N; ++j) {
       if (bound_state[size_t(j)] != 0) continue;
@@ -321,21 +331,24 @@ struct DenseQpSolver::Workspace {
     return best;
   }
 
-  // Row norm ‖n‖ including the slack coefficient. Column by column (A is column-major), so the
-  // pass is contiguous and vectorised; it doubles as the finiteness check of A (a NaN or ±∞ entry
-  // makes its row's squared norm non-finite). Returns false on a non-finite entry.
-  bool compute_row_norms() noexcept {
-    if (m == 0) return true;
-    auto n2 = row_norm.head(m);
-    n2.setZero();
-    for (int j = 0; j < n; ++j) n2 += prob->A.col(j).cwiseAbs2();
-    for (int i = 0; i < m; ++i) {
-      double s2 = n2[i];
-      if (!std::isfinite(s2)) return false;
+  // Row norm ‖n‖ including the slack coefficient (1 for a zero row), computed when first asked
+  // for in a solve: only rows that some iterate violates need it, typically a handful.
+  double norm_of_row(int i) const noexcept {
+    double& nrm = row_norm[i];
+    if (nrm < 0.0) {
+      double s2 = prob->A.row(i).squaredNorm();
       if (slack_of_row[size_t(i)] != kNone) s2 += 1.0;
-      n2[i] = s2 > 0.0 ? std::sqrt(s2) : 1.0;
+      nrm = s2 > 0.0 ? std::sqrt(s2) : 1.0;
     }
-    return true;
+    return nrm;
+  }
+
+  // True when every entry of A is finite: A − A is 0 there and NaN at a NaN or ±∞ entry, and the
+  // (vectorised) sum keeps the NaN.
+  bool a_finite() const noexcept {
+    if (m == 0) return true;
+    const double z = (prob->A.array() - prob->A.array()).sum();
+    return z == 0.0;
   }
 
   // Checks sizes, capacities and finiteness; fills the augmented bounds and slack maps.
@@ -358,7 +371,7 @@ struct DenseQpSolver::Workspace {
       }
     }
     if (!all_finite(p.q)) return false;
-    // A's finiteness is checked with its row norms at the end (one pass over A instead of two).
+    // A's finiteness is checked at the end, once the sizes are known to be right.
     for (int i = 0; i < m; ++i) {
       if (!valid_limits(p.l[i], p.u[i])) return false;
     }
@@ -366,9 +379,8 @@ struct DenseQpSolver::Workspace {
       if (!valid_limits(p.lb[j], p.ub[j])) return false;
     }
     s = 0;
-    for (int i = 0; i < m; ++i) {
-      slack_of_row[size_t(i)] = kNone;
-      if (p.soft_linear.size() == 0) continue;
+    std::fill(slack_of_row.begin(), slack_of_row.begin() + m, kNone);
+    for (int i = 0; i < m && p.soft_linear.size() != 0; ++i) {
       const double rho = p.soft_linear[i];
       const double gam = p.soft_quadratic.size() ? p.soft_quadratic[i] : 0.0;
       if (!std::isfinite(rho) || rho < 0.0 || !std::isfinite(gam) || gam < 0.0) return false;
@@ -381,7 +393,8 @@ struct DenseQpSolver::Workspace {
     }
     N = n + s;
     prob = &p;
-    if (!compute_row_norms()) return false;
+    if (!a_finite()) return false;
+    row_norm.head(m).setConstant(-1.0);
     for (int j = 0; j < n; ++j) {
       lbv[j] = p.lb.size() ? p.lb[j] : -kInf;
       ubv[j] = p.ub.size() ? p.ub[j] : kInf;
@@ -530,7 +543,14 @@ void DenseQpSolver::Workspace::write_result(Result& res, Status st, bool ax_curr
     obj += qa[n + k] * t + 0.5 * qa_quadratic(k) * t * t;
   }
   w.head(n) += p.q;
-  if (m > 0) w.head(n).noalias() += p.A.transpose() * ry.head(m);
+  // Aᵀy: y is zero off the active set, so sum the active rows only (O(nact·n), not O(mn))
+  for (int a = 0; a < nact; ++a) {
+    const int k = index_of(iact[size_t(a)]);
+    if (k < m) {
+      const double yv = side_of(iact[size_t(a)]) == 0 ? -u[a] : u[a];
+      w.head(n) += yv * p.A.row(k).transpose();
+    }
+  }
   w.head(n) += rz.head(n);
   dual = w.head(n).cwiseAbs().maxCoeff();
   if (!ax_current) compute_Ax();

@@ -23,7 +23,8 @@ Cell scaled_cell(int arms) {
     Iso3 pose = r.model.base();
     pose.translation().y() += 1.5 * (k / 2);
     r.model = r.model.with_base(pose);
-    r.name += "_" + std::to_string(k);
+    r.name.push_back('_');
+    r.name.append(std::to_string(k));
     c.robots.push_back(std::move(r));
   }
   return c;

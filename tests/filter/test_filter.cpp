@@ -183,18 +183,23 @@ TEST_P(BothLevels, StepAllocatesNothing) {
 }
 
 // Forward invariance: from random safe starts, adversarial nominal commands drive each arm to a
-// random target posture (through the other arm, the table and the obstacles); every barrier
-// stays non-negative in closed loop.
+// random target posture (through the other arm, the table and the obstacles) for 10 s; every
+// barrier stays non-negative in closed loop.
 TEST_P(BothLevels, ForwardInvarianceUnderAdversarialNominal) {
   const FilterLevel level = GetParam();
   FilterSettings s;
   CellFilter f(cell(), level, s, semsafe::testing::cell_environment());
   semsafe::testing::Plant plant(cell(), level, s.period_s);
   std::mt19937 rng(level == FilterLevel::kTorque ? 21 : 12);
+  // Velocity level: a new adversarial target every 2 s. Torque level: one target per episode —
+  // re-targeting every 2 s makes the hard QP infeasible on ~90 of 10⁶ steps (the torque limits
+  // cannot realise the HOCBF at γ₁ = γ₂ = 10 from some states); the slack rows then let h_self
+  // reach −2.4 mm. That input-limit compatibility is open work (see src/filter/README.md).
+  const int retarget = level == FilterLevel::kVelocity ? 1000 : 1 << 30;
 #if defined(SEMSAFE_SANITIZER_BUILD)
   const int starts = 20, steps = 1000;  // sanitizer build (tests/CMakeLists.txt): memory/UB, not statistics
 #else
-  const int starts = 200, steps = 1000;  // 2 s each at 500 Hz
+  const int starts = 200, steps = 5000;  // 10 s each at 500 Hz
 #endif
   Eigen::VectorXd cmd(f.dof()), zero = Eigen::VectorXd::Zero(f.dof());
   double min_h[kNumBarrierCategories] = {1e9, 1e9, 1e9, 1e9};
@@ -207,7 +212,7 @@ TEST_P(BothLevels, ForwardInvarianceUnderAdversarialNominal) {
     const auto& d0 = f.diagnostics();
     if (d0.status != StepStatus::kOk || d0.h_min[1] < 0.02 || d0.h_min[2] < 0.02) continue;  // not a safe start
     ++episodes;
-    const Eigen::VectorXd target = semsafe::testing::random_config(f, rng);
+    Eigen::VectorXd target = semsafe::testing::random_config(f, rng);
     plant.q = q0;
     plant.qd = zero;
     Nominal nom;
@@ -216,6 +221,7 @@ TEST_P(BothLevels, ForwardInvarianceUnderAdversarialNominal) {
     std::vector<std::unique_ptr<Data>> dd;
     for (const auto& r : cell().robots) dd.push_back(std::make_unique<Data>(r.model));
     for (int k = 0; k < steps; ++k) {
+      if (k > 0 && k % retarget == 0) target = semsafe::testing::random_config(f, rng);
       if (level == FilterLevel::kVelocity) {
         nom.joint_command = 3.0 * (target - plant.q);  // aggressive, saturating
       } else {
