@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <vector>
 
 #include "filter_test_util.hpp"
 
@@ -93,6 +94,47 @@ void filter_step(benchmark::State& st, FilterLevel level, int arms, int extra_ob
   st.counters["active_rows"] = active / static_cast<double>(k);
 }
 
+// Peer for the tails: a fixed amount of work (a dependent floating-point chain, no memory
+// traffic) calibrated to take `us` microseconds, timed exactly like a filter step. On a quiet
+// dedicated core its p99.9 would equal its p50; the excess is what the machine (timer interrupts,
+// the hypervisor) adds to any step of that length — compare the filter's percentiles with it.
+void fixed_work(benchmark::State& st) {
+  const double target_us = static_cast<double>(st.range(0));
+  volatile double seed = 1.0;
+  auto chain = [&](long iters) {
+    double x = seed;
+    for (long i = 0; i < iters; ++i) x = x * 1.0000001 + 1e-9;
+    return x;
+  };
+  auto median_us = [&](long iters) {
+    std::vector<double> t;
+    for (int k = 0; k < 101; ++k) {
+      const auto t0 = std::chrono::steady_clock::now();
+      benchmark::DoNotOptimize(chain(iters));
+      t.push_back(std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count());
+    }
+    std::nth_element(t.begin(), t.begin() + 50, t.end());
+    return t[50];
+  };
+  long iters = 1000;
+  for (int k = 0; k < 6; ++k) iters = std::max(1L, static_cast<long>(static_cast<double>(iters) * target_us / std::max(1e-3, median_us(iters))));
+  std::vector<double> samples;
+  samples.reserve(1 << 22);
+  for (auto _ : st) {
+    const auto t0 = std::chrono::steady_clock::now();
+    benchmark::DoNotOptimize(chain(iters));
+    const double us = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();
+    st.SetIterationTime(us * 1e-6);
+    if (samples.size() < samples.capacity()) samples.push_back(us);
+  }
+  std::sort(samples.begin(), samples.end());
+  auto pct = [&](double p) { return samples.empty() ? 0.0 : samples[std::min(samples.size() - 1, static_cast<std::size_t>(p * samples.size()))]; };
+  st.counters["p50_us"] = pct(0.50);
+  st.counters["p99_us"] = pct(0.99);
+  st.counters["p999_us"] = pct(0.999);
+  st.counters["max_us"] = samples.empty() ? 0.0 : samples.back();
+}
+
 BENCHMARK_CAPTURE(filter_step, velocity, FilterLevel::kVelocity, 2, 0)->Name("filter/velocity/dual_ur")->UseManualTime()->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(filter_step, torque, FilterLevel::kTorque, 2, 0)->Name("filter/torque/dual_ur")->UseManualTime()->Unit(benchmark::kMicrosecond);
 // rows: extra obstacles add 3 rows per moving body each (≈ 36 rows per obstacle for the pair)
@@ -102,6 +144,9 @@ BENCHMARK_CAPTURE(filter_step, rows_2000, FilterLevel::kTorque, 2, 50)->Name("fi
 BENCHMARK_CAPTURE(filter_step, arms_2, FilterLevel::kTorque, 2, 0)->Name("filter/torque/arms=2")->UseManualTime()->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(filter_step, arms_4, FilterLevel::kTorque, 4, 0)->Name("filter/torque/arms=4")->UseManualTime()->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(filter_step, arms_8, FilterLevel::kTorque, 8, 0)->Name("filter/torque/arms=8")->UseManualTime()->Unit(benchmark::kMicrosecond);
+
+// the peers, at about the filter steps' medians (velocity, torque)
+BENCHMARK(fixed_work)->Name("machine/fixed_work/us")->Arg(15)->Arg(37)->UseManualTime()->Unit(benchmark::kMicrosecond);
 
 }  // namespace
 
