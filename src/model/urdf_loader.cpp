@@ -145,7 +145,53 @@ struct Builder {
 
 }  // namespace
 
+namespace {
+
+// Offset of the first byte that is not part of well-formed UTF-8 (RFC 3629: no overlong forms,
+// no surrogates, nothing above U+10FFFF) or is a NUL, else npos. TinyXML 2.6 (under urdfdom)
+// steps over a multi-byte sequence by its lead byte's length without looking at the bytes, so a
+// truncated sequence before the end of the text makes it read past the buffer (found by
+// tests/capi/fuzz/fuzz_urdf); such text is rejected before it reaches the parser.
+std::size_t invalid_utf8_at(const std::string& s) noexcept {
+  const auto* b = reinterpret_cast<const unsigned char*>(s.data());
+  const std::size_t n = s.size();
+  for (std::size_t i = 0; i < n;) {
+    const unsigned c = b[i];
+    if (c == 0) return i;
+    if (c < 0x80) {
+      ++i;
+      continue;
+    }
+    std::size_t len = 0;
+    unsigned lo = 0x80, hi = 0xBF;  // allowed range of the second byte
+    if (c >= 0xC2 && c <= 0xDF) len = 2;
+    else if (c >= 0xE0 && c <= 0xEF) {
+      len = 3;
+      if (c == 0xE0) lo = 0xA0;  // overlong
+      if (c == 0xED) hi = 0x9F;  // surrogates
+    } else if (c >= 0xF0 && c <= 0xF4) {
+      len = 4;
+      if (c == 0xF0) lo = 0x90;  // overlong
+      if (c == 0xF4) hi = 0x8F;  // above U+10FFFF
+    } else {
+      return i;  // a continuation byte, an overlong lead or 0xF5..0xFF
+    }
+    if (i + len > n) return i;
+    if (b[i + 1] < lo || b[i + 1] > hi) return i;
+    for (std::size_t k = 2; k < len; ++k)
+      if (b[i + k] < 0x80 || b[i + k] > 0xBF) return i;
+    i += len;
+  }
+  return std::string::npos;
+}
+
+}  // namespace
+
 Model Model::from_urdf_string(const std::string& xml, const UrdfOptions& options) {
+  if (const std::size_t at = invalid_utf8_at(xml); at != std::string::npos)
+    throw Error(ErrorCode::kParse, "urdf: byte " + std::to_string(at) + " is " +
+                                       (xml[at] == '\0' ? std::string("a NUL") : std::string("not valid UTF-8")) +
+                                       " (URDF text must be UTF-8 without NUL bytes)");
   if (xml.find("<robot") == std::string::npos) throw Error(ErrorCode::kParse, "urdf: no <robot> element");
   const urdf::ModelInterfaceSharedPtr urdf = urdf::parseURDF(xml);
   if (!urdf) throw Error(ErrorCode::kParse, "urdf: urdfdom could not parse the document (malformed XML or URDF)");

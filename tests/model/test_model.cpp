@@ -289,6 +289,37 @@ TEST(ModelUrdf, RejectsUnsupportedJointTypesAndMalformedXml) {
   expect_error([&] { Model::from_urdf_string(massless); }, "has no mass");
 }
 
+// TinyXML (under urdfdom) reads past the text at a truncated UTF-8 sequence (tests/capi/fuzz
+// found it: "…xyz=\"0.0 0.0!\xE1\x12" at the end of the text, a heap overread under ASan).
+// Such text, and any other ill-formed UTF-8 or a NUL, is rejected before the parser with the
+// byte offset; well-formed multi-byte UTF-8 still loads.
+TEST(ModelUrdf, RejectsIllFormedUtf8AndNulBeforeTheParser) {
+  const std::string good = slurp(model_path("robots/ur5e.urdf"));
+  const std::size_t at = good.find("<link");
+  ASSERT_NE(at, std::string::npos);
+  auto with = [&](const std::string& bytes) { return good.substr(0, at) + bytes + good.substr(at); };
+  // accepted: 2-, 3- and 4-byte sequences in a comment, and the model is the same as without
+  const Model ref = Model::from_urdf_string(good);
+  const Model utf = Model::from_urdf_string(with("<!-- Gelenk f\xC3\xBCr den UR5e \xE2\x80\x94 \xF0\x9F\xA4\x96 -->"));
+  EXPECT_EQ(utf.dof(), ref.dof());
+  EXPECT_EQ(utf.link(2).joint_name, ref.link(2).joint_name);
+  const std::string offset = std::to_string(at + 5);
+  struct Bad { const char* bytes; const char* what; } bad[] = {
+      {"<!-- \xE1\x12 -->", "not valid UTF-8"},      // the fuzzer's: 3-byte lead, no continuation
+      {"<!-- \xC0\x80 -->", "not valid UTF-8"},      // overlong NUL
+      {"<!-- \xED\xA0\x80 -->", "not valid UTF-8"},  // a UTF-16 surrogate
+      {"<!-- \xF4\x90\x80\x80 -->", "not valid UTF-8"},  // above U+10FFFF
+      {"<!-- \x80 -->", "not valid UTF-8"},          // a lone continuation byte
+      {"<!-- \xFF -->", "not valid UTF-8"},
+  };
+  for (const Bad& b : bad) expect_error([&] { Model::from_urdf_string(with(b.bytes)); }, "urdf: byte " + offset + " is " + b.what);
+  std::string nul = with("<!--   -->");
+  nul[at + 5] = '\0';
+  expect_error([&] { Model::from_urdf_string(nul); }, "urdf: byte " + offset + " is a NUL");
+  // truncated at the very end of the text (the fuzzer's case): the lead byte is the last byte
+  expect_error([&] { Model::from_urdf_string(good + "\xE1"); }, "urdf: byte " + std::to_string(good.size()) + " is not valid UTF-8");
+}
+
 TEST(ModelUrdf, ContinuousJointHasNoPositionLimits) {
   const std::string cont = R"(<robot name="c"><link name="base"/><link name="l1"><inertial><mass value="1"/>
     <inertia ixx="0.1" iyy="0.1" izz="0.1" ixy="0" ixz="0" iyz="0"/></inertial>
