@@ -44,6 +44,16 @@ Environment scaled_environment(int extra) {
   return env;
 }
 
+// p50/p99/p99.9/max of the per-step times [µs] as counters (sorts `samples`).
+void report_percentiles(benchmark::State& st, std::vector<double>& samples) {
+  std::sort(samples.begin(), samples.end());
+  auto pct = [&](double p) { return samples.empty() ? 0.0 : samples[std::min(samples.size() - 1, static_cast<std::size_t>(p * samples.size()))]; };
+  st.counters["p50_us"] = pct(0.50);
+  st.counters["p99_us"] = pct(0.99);
+  st.counters["p999_us"] = pct(0.999);
+  st.counters["max_us"] = samples.empty() ? 0.0 : samples.back();
+}
+
 void filter_step(benchmark::State& st, FilterLevel level, int arms, int extra_obstacles) {
   const Cell cell = scaled_cell(arms);
   FilterSettings s;
@@ -83,12 +93,7 @@ void filter_step(benchmark::State& st, FilterLevel level, int arms, int extra_ob
       plant.qd.setZero();
     }
   }
-  std::sort(samples.begin(), samples.end());
-  auto pct = [&](double p) { return samples.empty() ? 0.0 : samples[std::min(samples.size() - 1, static_cast<std::size_t>(p * samples.size()))]; };
-  st.counters["p50_us"] = pct(0.50);
-  st.counters["p99_us"] = pct(0.99);
-  st.counters["p999_us"] = pct(0.999);
-  st.counters["max_us"] = samples.empty() ? 0.0 : samples.back();
+  report_percentiles(st, samples);
   st.counters["rows"] = rows / static_cast<double>(k);
   st.counters["qp_iterations"] = iters / static_cast<double>(k);
   st.counters["active_rows"] = active / static_cast<double>(k);
@@ -127,12 +132,7 @@ void fixed_work(benchmark::State& st) {
     st.SetIterationTime(us * 1e-6);
     if (samples.size() < samples.capacity()) samples.push_back(us);
   }
-  std::sort(samples.begin(), samples.end());
-  auto pct = [&](double p) { return samples.empty() ? 0.0 : samples[std::min(samples.size() - 1, static_cast<std::size_t>(p * samples.size()))]; };
-  st.counters["p50_us"] = pct(0.50);
-  st.counters["p99_us"] = pct(0.99);
-  st.counters["p999_us"] = pct(0.999);
-  st.counters["max_us"] = samples.empty() ? 0.0 : samples.back();
+  report_percentiles(st, samples);
 }
 
 BENCHMARK_CAPTURE(filter_step, velocity, FilterLevel::kVelocity, 2, 0)->Name("filter/velocity/dual_ur")->UseManualTime()->Unit(benchmark::kMicrosecond);
