@@ -73,7 +73,8 @@ std::string ControlSummary::to_json() const {
   s.precision(6);
   s << "{\"cycles\": " << cycles << ", \"period_mean_us\": " << period_mean_us << ", \"period_min_us\": " << period_min_us
     << ", \"period_max_us\": " << period_max_us << ", \"step_mean_us\": " << step_mean_us << ", \"step_max_us\": " << step_max_us
-    << ", \"deadline_misses\": " << deadline_misses << ", \"scenes_received\": " << scenes_received
+    << ", \"deadline_misses\": " << deadline_misses << ", \"deadline_misses_overrun\": " << deadline_misses_overrun
+    << ", \"deadline_misses_wakeup\": " << deadline_misses_wakeup << ", \"scenes_received\": " << scenes_received
     << ", \"scenes_rejected\": " << scenes_rejected << ", \"commands_received\": " << commands_received
     << ", \"commands_rejected\": " << commands_rejected << ", \"stale_cycles\": " << stale_cycles << ", \"fresh_cycles\": " << fresh_cycles
     << ", \"liveliness_lost\": " << liveliness_lost << ", \"deadline_missed_events\": " << deadline_missed_events
@@ -156,7 +157,7 @@ struct ControlNode::Impl {
     const std::int64_t period_ns = static_cast<std::int64_t>(std::llround(period_s * 1e9));
     const std::int64_t start_ns = mono_ns();
     const std::int64_t end_ns = opt.run_seconds > 0 ? start_ns + static_cast<std::int64_t>(opt.run_seconds * 1e9) : std::numeric_limits<std::int64_t>::max();
-    std::int64_t next = start_ns, prev_wake = 0;
+    std::int64_t next = start_ns, prev_wake = 0, prev_work_ns = 0;
     double period_sum = 0.0, step_sum = 0.0;
     std::uint64_t period_count = 0;
     rt.period_min_us = kInf;
@@ -182,6 +183,10 @@ struct ControlNode::Impl {
       if (wake >= end_ns) break;
       if (wake - next > period_ns) {
         ++rt.deadline_misses;
+        // the node's own: the previous cycle's work alone took longer than a period; else the
+        // platform's (a late wake-up, or catching up after one)
+        if (prev_work_ns > period_ns) ++rt.deadline_misses_overrun;
+        else ++rt.deadline_misses_wakeup;
         if (wake - next > 10 * period_ns) next = wake;  // resynchronise after a long stall instead of bursting
       }
       if (prev_wake != 0) {
@@ -294,6 +299,7 @@ struct ControlNode::Impl {
       for (int k = 0; k < 4; ++k) local.outcomes[static_cast<std::size_t>(k)] = rt.outcome_counts[k];
       snapshots.writer_slot() = local;
       snapshots.publish();
+      prev_work_ns = mono_ns() - wake;  // the cycle's work ends here (the next cycle's miss is classified by it)
     }
     if (opt.on_control_thread_end) opt.on_control_thread_end();
     rt.period_mean_us = period_count ? period_sum / static_cast<double>(period_count) : 0.0;

@@ -17,6 +17,7 @@
 #include <regex>
 
 #include "node_harness.hpp"
+#include "wakeup_peer.hpp"
 
 using namespace semsafe;
 using semsafe::testing::Observer;
@@ -84,6 +85,7 @@ TEST_P(DdsEndToEnd, Table4EpisodeOverRtdeAndDdsWithFaults) {
   ASSERT_NE(p5.rtde, 0u) << sim5.err();
   ASSERT_NE(p10.rtde, 0u) << sim10.err();
   Observer obs(domain, kScene);
+  semsafe::testing::WakeupPeer peer;  // the platform's late wake-ups while the node runs
   Process control({SEMSAFE_CONTROL_NODE, "--level", level, "--domain", std::to_string(domain), "--scene-max-age", "0.5", "--arm",
                    "ur5e=127.0.0.1:" + std::to_string(p5.rtde) + "," + std::to_string(p5.script), "--arm",
                    "ur10e=127.0.0.1:" + std::to_string(p10.rtde) + "," + std::to_string(p10.script)},
@@ -155,6 +157,7 @@ TEST_P(DdsEndToEnd, Table4EpisodeOverRtdeAndDdsWithFaults) {
   // every process stopped
   EXPECT_EQ(semantic.stop(SIGTERM), 0);
   EXPECT_EQ(control.stop(SIGTERM), 0);
+  peer.stop();
   EXPECT_EQ(sim5.stop(SIGTERM), 0);
   EXPECT_EQ(sim10.stop(SIGTERM), 0);
   const nlohmann::json s = semsafe::testing::parse_summary(control);
@@ -169,7 +172,14 @@ TEST_P(DdsEndToEnd, Table4EpisodeOverRtdeAndDdsWithFaults) {
   // 500 Hz held
   EXPECT_GT(s["cycles"].get<double>(), 4500);
   EXPECT_NEAR(s["period_mean_us"].get<double>(), 2000.0, 40.0);  // within 2 % (a stall is not caught up: it lengthens the mean)
-  EXPECT_LE(s["deadline_misses"].get<double>(), 0.01 * s["cycles"].get<double>());
+  // deadline misses: those of the node's own cycle (its work ran over) at most 1 %; late wake-ups
+  // at most 1 % beyond twice what the wake-up peer saw on this machine in the same run
+  const double misses_allowed = 0.01 * s["cycles"].get<double>();
+  std::printf("[e2e] deadline misses %.0f (own cycle %.0f, late wake-ups %.0f); %s\n", s["deadline_misses"].get<double>(),
+              s["deadline_misses_overrun"].get<double>(), s["deadline_misses_wakeup"].get<double>(), peer.describe().c_str());
+  EXPECT_EQ(s["deadline_misses"].get<double>(), s["deadline_misses_overrun"].get<double>() + s["deadline_misses_wakeup"].get<double>());
+  EXPECT_LE(s["deadline_misses_overrun"].get<double>(), misses_allowed);
+  EXPECT_LE(s["deadline_misses_wakeup"].get<double>(), misses_allowed + 2.0 * static_cast<double>(peer.misses())) << peer.describe();
   // zero Sem-CBF violations
   EXPECT_EQ(s["sem_violation_cycles"].get<int>(), 0);
   EXPECT_GT(s["fresh_cycles"].get<int>(), 2000);

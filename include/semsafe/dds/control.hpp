@@ -62,7 +62,13 @@ struct ControlSummary {
   std::uint64_t cycles = 0;
   double period_mean_us = 0.0, period_max_us = 0.0, period_min_us = 0.0;
   double step_mean_us = 0.0, step_max_us = 0.0;
-  std::uint64_t deadline_misses = 0;  // cycles that woke more than one period after their deadline
+  std::uint64_t deadline_misses = 0;  // cycles that woke more than one period after their deadline (= the two below)
+  // ... because the previous cycle's own work (read, step, write) took longer than a period: the
+  // node's fault (a slow step, a blocking plant) or preemption inside it
+  std::uint64_t deadline_misses_overrun = 0;
+  // ... otherwise: the thread was woken late, or is catching up after that (the platform: another
+  // real-time task, a hypervisor stall, no real-time kernel)
+  std::uint64_t deadline_misses_wakeup = 0;
   std::uint64_t scenes_received = 0, scenes_rejected = 0, commands_received = 0, commands_rejected = 0;
   std::uint64_t stale_cycles = 0, fresh_cycles = 0, liveliness_lost = 0, deadline_missed_events = 0;
   std::uint64_t sem_violation_cycles = 0;  // fresh-scene cycles with h(C_sem) < −1e-4
