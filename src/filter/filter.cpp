@@ -1302,15 +1302,20 @@ struct CellFilter::Impl {
     }
     if (st == qp::Status::kInfeasible) {
       // eq 19 on the rows that can be in conflict: those the nominal violates or that are close
-      // to their boundary. Far rows stay hard, which keeps the augmented QP small.
-      for (int r = 0; r < m; ++r) soft_rho[r] = (l[r] > -1e-9 || rows.h[r] < s.soft_activation) ? s.soft_rho : 0.0;
+      // to their boundary. Far rows stay hard, which keeps the augmented QP small. C_lim rows
+      // (joint position and velocity limits, task-force bounds, manipulability) are never soft:
+      // softened, a conflict that lasts lets the slack grow step after step (measured: joints
+      // 0.28 rad past their limits and at 1.09× their speed limit in 60 re-targeted 10 s torque
+      // episodes); if they cannot be met with the others soft, the braking fallback runs.
+      const auto softenable = [&](int r) { return rows.category[static_cast<std::size_t>(r)] != BarrierCategory::kLimit; };
+      for (int r = 0; r < m; ++r) soft_rho[r] = softenable(r) && (l[r] > -1e-9 || rows.h[r] < s.soft_activation) ? s.soft_rho : 0.0;
       const bool vel = level == FilterLevel::kVelocity;
       const qp::ProblemView soft_problem(P, qvec, rows.A.topRows(m), l.head(m), u.head(m), vel ? lb_vel : lb, vel ? ub_vel : ub,
                                          soft_rho.head(m));
       st = soft.solve(soft_problem, result);
       diag.qp_iterations += result.iterations;
       if (st == qp::Status::kInfeasible) {  // the conflict involves far rows too: all rows soft
-        soft_rho.head(m).setConstant(s.soft_rho);
+        for (int r = 0; r < m; ++r) soft_rho[r] = softenable(r) ? s.soft_rho : 0.0;
         st = soft.solve(soft_problem, result);
         diag.qp_iterations += result.iterations;
       }

@@ -262,6 +262,70 @@ TEST_P(BothLevels, ForwardInvarianceUnderAdversarialNominal) {
   EXPECT_LE(max_qd_ratio, 1.0 + 1e-6);
 }
 
+// When the hard QP is infeasible the barrier rows go soft (eq 19) — but never the C_lim rows
+// (joint position HOCBF, joint velocity, task force): softened, a lasting conflict let the slack
+// grow step after step (joints 0.28 rad past their limits, 1.09× their speed limit). Torque
+// level, the adversarial nominal re-targeted every 2 s, exact distances (far field off), until
+// 5 slack steps: each slack command meets every C_lim row, and the episode keeps the joints in
+// their limits.
+TEST(TorqueFilter, SlackRetryKeepsTheJointLimitRowsHard) {
+  FilterSettings s;
+  s.far_field_distance_m = 0.0;
+  CellFilter f(cell(), FilterLevel::kTorque, s, semsafe::testing::cell_environment());
+  semsafe::testing::Plant plant(cell(), FilterLevel::kTorque, s.period_s);
+  std::mt19937 rng(21);
+  Eigen::VectorXd cmd(f.dof()), zero = Eigen::VectorXd::Zero(f.dof());
+  std::vector<std::unique_ptr<Data>> dd;
+  for (const auto& r : cell().robots) dd.push_back(std::make_unique<Data>(r.model));
+  Nominal probe, nom;
+  nom.source = Nominal::Source::kJointCommand;
+  int slack_steps = 0, episodes = 0;
+  double worst_lim_row = 0.0, min_pos_margin = 1e9, max_qd_ratio = 0.0, max_tau_ratio = 0.0;
+  for (int e = 0; slack_steps < 5 && e < 400; ++e) {
+    const Eigen::VectorXd q0 = semsafe::testing::random_config(f, rng);
+    f.step(q0, zero, probe, cmd);
+    if (f.diagnostics().h_min[1] < 0.02 || f.diagnostics().h_min[2] < 0.02) continue;
+    ++episodes;
+    Eigen::VectorXd target = semsafe::testing::random_config(f, rng);
+    plant.q = q0;
+    plant.qd = zero;
+    nom.joint_command = zero;
+    for (int k = 0; k < 5000 && slack_steps < 5; ++k) {
+      if (k > 0 && k % 1000 == 0) target = semsafe::testing::random_config(f, rng);
+      for (int a = 0, o = 0; a < 2; ++a, o += 6) {
+        const Model& m = cell().robots[static_cast<std::size_t>(a)].model;
+        nom.joint_command.segment(o, 6) = gravity(m, *dd[static_cast<std::size_t>(a)], plant.q.segment(o, 6)) +
+            m.torque_max().cwiseProduct((2.0 * (target.segment(o, 6) - plant.q.segment(o, 6)) - 0.5 * plant.qd.segment(o, 6)).cwiseMax(-1.0).cwiseMin(1.0));
+      }
+      ASSERT_EQ(f.step(plant.q, plant.qd, nom, cmd), StepStatus::kOk);
+      if (f.diagnostics().outcome == FilterOutcome::kSlack) {
+        ++slack_steps;
+        const RowSet& rs = f.rows();
+        for (int r = 0; r < rs.size; ++r) {
+          if (rs.category[static_cast<std::size_t>(r)] != BarrierCategory::kLimit) continue;
+          const double scale = 1.0 + std::abs(rs.b[r]);
+          worst_lim_row = std::min(worst_lim_row, (rs.A.row(r).dot(cmd) - rs.b[r]) / scale);
+        }
+        for (int j = 0; j < f.dof(); ++j)
+          max_tau_ratio = std::max(max_tau_ratio, std::abs(cmd[j]) / cell().robots[static_cast<std::size_t>(j / 6)].model.link(j % 6).limits.torque_max);
+      }
+      for (int j = 0; j < f.dof(); ++j) {
+        const auto& lim = cell().robots[static_cast<std::size_t>(j / 6)].model.link(j % 6).limits;
+        min_pos_margin = std::min({min_pos_margin, plant.q[j] - lim.position_min, lim.position_max - plant.q[j]});
+        max_qd_ratio = std::max(max_qd_ratio, std::abs(plant.qd[j]) / lim.velocity_max);
+      }
+      plant.step(cmd);
+    }
+  }
+  std::printf("[torque slack] %d slack steps in %d episodes: worst C_lim row residual %.2e (relative), min joint margin %.2e rad, "
+              "max |q̇|/q̇max %.4f, slack steps' max |τ|/τmax %.4f\n", slack_steps, episodes, worst_lim_row, min_pos_margin, max_qd_ratio, max_tau_ratio);
+  ASSERT_EQ(slack_steps, 5) << "no infeasible hard QP met: the test would be vacuous";
+  EXPECT_GE(worst_lim_row, -1e-9);
+  EXPECT_GE(min_pos_margin, 0.0);
+  EXPECT_LE(max_qd_ratio, 1.0 + 1e-6);
+  EXPECT_LE(max_tau_ratio, 1.0 + 1e-9);
+}
+
 TEST_P(BothLevels, TaskConvergesForBothArms) {
   const FilterLevel level = GetParam();
   FilterSettings s;
