@@ -218,6 +218,7 @@ double threshold_value(const std::string& key, const Summary& s) {
   if (key == "deadline_misses_platform") return static_cast<double>(s.miss_platform);
   if (key == "step_allocations") return static_cast<double>(s.allocations);
   if (key == "compute_p99_9_us") return s.wall.p99_9;
+  if (key == "compute_cpu_p99_9_us") return s.cpu.p99_9;
   if (key == "sem_violations") return static_cast<double>(s.rt_violating[3] + s.t4_sem_violating[3]);
   if (key == "env_violations") return static_cast<double>(s.rt_violating[2] + s.t4_sem_violating[2]);
   if (key == "self_violations") return static_cast<double>(s.rt_violating[1] + s.t4_sem_violating[1]);

@@ -339,6 +339,7 @@ std::vector<Threshold> default_thresholds() {
       {"deadline_misses_step", 0, true, "deadline misses caused by the step (step CPU time over its budget)"},
       {"step_allocations", 0, true, "heap allocation calls inside the filter step"},
       {"compute_p99_9_us", 100, true, "p99.9 of the filter step's compute latency (wall clock) [µs]"},
+      {"compute_cpu_p99_9_us", 1000, false, "p99.9 of the filter step's thread CPU time [µs] (off by default; for shared hosts)"},
       {"sem_violations", 0, true, "time steps with a C_sem violation under Sem-CBF (RT loop and Table 4)"},
       {"env_violations", 0, true, "time steps with a C_env violation under Sem-CBF (RT loop and Table 4)"},
       {"self_violations", 0, true, "time steps with a C_self violation under Sem-CBF (RT loop and Table 4)"},

@@ -158,6 +158,7 @@ struct Diagnostics {
   int semantic_rows_dropped = 0;    // C_sem rows not built this step because max_semantic_rows was reached (> 0: raise it)
   bool reduced_mode = false;        // some arm ran under the reduced limit set this step
   bool acceleration_relaxed = false;  // velocity level: the acceleration bounds were dropped to keep every barrier row hard
+  bool qp_solution_rejected = false;  // the QP reported a solution that fails the filter's audit (a bound or hard row off): fallback ran
 };
 
 // One collision body of the cell: a capsule (or sphere) fixed to an arm's link.

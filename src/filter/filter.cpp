@@ -371,6 +371,28 @@ struct CellFilter::Impl {
     return nrm.dot(point_bias_acceleration(*a.model, *a.data, link, p).head<3>());
   }
 
+  // An audit of a solve reported as solved: its bounds (the torque or velocity limits) and rows
+  // (relaxed by non-negative slacks) hold to a tolerance relative to their scale. The dual
+  // active-set method checks its own iterates with a tolerance that grows with ‖x‖∞, which the
+  // slack variables can make large; a command outside its limits is never sent.
+  bool solution_holds(int m, bool velocity_relaxed_bounds) const noexcept {
+    const auto x = result.x();
+    if (!x.allFinite()) return false;
+    const Eigen::VectorXd& lo = velocity_relaxed_bounds ? lb_vel : lb;
+    const Eigen::VectorXd& hi = velocity_relaxed_bounds ? ub_vel : ub;
+    for (int j = 0; j < n; ++j) {
+      const double tol = 1e-9 * (1.0 + std::abs(lo[j]) + std::abs(hi[j]));
+      if (x[j] < lo[j] - tol || x[j] > hi[j] + tol) return false;
+    }
+    double scale = 1.0;
+    for (int r = 0; r < m; ++r)
+      if (std::isfinite(l[r])) scale = std::max(scale, std::abs(l[r]));
+    const auto sl = result.slack();
+    for (Eigen::Index r = 0; r < sl.size(); ++r)
+      if (sl[r] < -1e-9 * scale) return false;
+    return result.primal_residual <= 1e-7 * scale;
+  }
+
   // Writes a row from ∂h/∂q (in grad), h, ḣ offset terms and the second-order bias.
   //   velocity: grad·u ≥ −γ h − hdot_extra
   //   torque:   grad M⁻¹ Γ ≥ −γ₂(ḣ + γ₁h) − γ₁ḣ − bias + grad M⁻¹ nle (− grad·q̈_corr)
@@ -1279,6 +1301,7 @@ struct CellFilter::Impl {
       ub_vel -= u_nom;
     }
     diag.acceleration_relaxed = false;
+    diag.qp_solution_rejected = false;
     const int m = rows.size;
     l.head(m).noalias() = rows.A.topRows(m) * u_nom;
     l.head(m) = rows.b.head(m) - l.head(m);
@@ -1326,6 +1349,11 @@ struct CellFilter::Impl {
       }
     }
     diag.qp_status = static_cast<int>(st);
+    if (st == qp::Status::kSolved &&
+        !solution_holds(m, level == FilterLevel::kVelocity && (diag.acceleration_relaxed || diag.outcome == FilterOutcome::kSlack))) {
+      diag.qp_solution_rejected = true;  // reported solved, but outside its own rows or bounds: not used
+      st = qp::Status::kIterationLimit;
+    }
     if (st != qp::Status::kSolved || !result.x().allFinite()) {
       fallback(qd, cmd);
       diag.outcome = FilterOutcome::kFallback;

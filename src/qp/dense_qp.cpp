@@ -280,7 +280,10 @@ struct DenseQpSolver::Workspace {
 
   // Most violated inactive constraint (equalities first), or kNone. `value_out` gets nᵀx − b.
   int most_violated(double& value_out) const noexcept {
-    const double xinf = N > 0 ? x.head(N).cwiseAbs().maxCoeff() : 0.0;
+    // the scale of x: its first n entries only. A slack can be far larger than x (an ill-posed soft
+    // row), and rounding in a bound or a hard row does not grow with it; a soft row's own slack
+    // enters that row's scale below.
+    const double xinf = n > 0 ? x.head(n).cwiseAbs().maxCoeff() : 0.0;
     const double tol = settings.primal_tolerance;
     int best = kNone, best_eq = kNone;
     double best_v = 0.0, best_eq_v = 0.0, best_val = 0.0, best_eq_val = 0.0;
@@ -312,16 +315,18 @@ struct DenseQpSolver::Workspace {
       if (!(v_lo < 0.0) && !(v_hi < 0.0)) continue;  // the common case: both sides satisfied
       const bool eq = sl == kNone && lo == hi;
       const double nrm = norm_of_row(i);
-      if (lo != -kInf) consider(2 * i, v_lo, lo, nrm, eq);
-      if (hi != kInf) consider(2 * i + 1, v_hi, hi, nrm, eq);
+      const double at = std::abs(t);  // the slack's own rounding (0 for a hard row)
+      if (lo != -kInf) consider(2 * i, v_lo, std::abs(lo) + at, nrm, eq);
+      if (hi != kInf) consider(2 * i + 1, v_hi, std::abs(hi) + at, nrm, eq);
     }
     for (int j = 0; j < N; ++j) {
       if (bound_state[size_t(j)] != 0) continue;
       const double lo = lbv[j], hi = ubv[j];
       const bool eq = lo == hi;
       const int k = m + j;
-      if (lo != -kInf) consider(2 * k, x[j] - lo, lo, 1.0, eq);
-      if (hi != kInf) consider(2 * k + 1, hi - x[j], hi, 1.0, eq);
+      const double ax = j < n ? 0.0 : std::abs(x[j]);  // a slack's bound: scaled by the slack
+      if (lo != -kInf) consider(2 * k, x[j] - lo, std::abs(lo) + ax, 1.0, eq);
+      if (hi != kInf) consider(2 * k + 1, hi - x[j], std::abs(hi) + ax, 1.0, eq);
     }
     if (best_eq != kNone) {
       value_out = best_eq_val;
@@ -406,6 +411,20 @@ struct DenseQpSolver::Workspace {
       qa[n + k] = p.soft_linear[row_of_slack[size_t(k)]];
     }
     return true;
+  }
+
+  // Starts every slack at its bound t = 0 (active, multiplier ρ ≥ 0: dual feasible) instead of
+  // at the unconstrained minimum t = −ρ/γ, which is −1e14 for ρ = 1e6 and the default γ floor
+  // 1e-8: the steps back from there cost x all its digits.
+  void seed_slack_bounds() noexcept {
+    for (int j = n; j < N; ++j) {
+      const int id = 2 * (m + j);
+      if (nact >= N || is_active(id)) continue;
+      compute_d(id);
+      const double dn = d.head(N).norm();
+      const double d2 = d.segment(nact, N - nact).norm();
+      if (d2 > settings.dependency_tolerance * dn) add_active(id, 0.0);
+    }
   }
 
   // Adds the guessed constraints that are still meaningful (equalities first).
@@ -602,8 +621,9 @@ Status DenseQpSolver::Workspace::run(const ProblemView& p, Result& res, const Wa
   }
   R.topLeftCorner(N, N).setZero();
 
-  if (m_guess + n_guess > 0) {
-    apply_guess(m_guess, n_guess);
+  if (m_guess + n_guess > 0 || s > 0) {
+    seed_slack_bounds();
+    if (m_guess + n_guess > 0) apply_guess(m_guess, n_guess);
     // Restore dual feasibility: drop guessed inequalities with negative multipliers.
     for (;;) {
       solve_on_active_set();

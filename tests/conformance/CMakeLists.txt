@@ -10,7 +10,9 @@ set(_out ${CMAKE_CURRENT_BINARY_DIR})
 
 # The quick certificate (shortened for CI: 40 s of RT loop, 4 s Table 4 runs). On a shared CI
 # virtual machine two timing thresholds are properties of the platform, not of the code: the 100 µs
-# p99.9 compute target (checked here against the 1000 µs step budget instead) and single steps whose
+# p99.9 compute target (checked here as the step's thread CPU time against the 1000 µs step budget
+# instead: the wall-clock p99.9 reached 1649 µs with 7.2 % hypervisor steal on the control CPU
+# while the CPU-time p99.9 was 586 µs, no other test running) and single steps whose
 # thread CPU time includes time the hypervisor took (measured: 9 in 10 minutes, up to 2.7 ms, at
 # 0 QP iterations; under a loaded host 10 in 40 s, 1.2–3.9 ms each, again at 0 QP iterations), so
 # this entry allows step-caused misses on up to 0.25 % of the 20 000 cycles (50) — an overrun on
@@ -18,7 +20,7 @@ set(_out ${CMAKE_CURRENT_BINARY_DIR})
 # test below proves that real overruns are counted. The full run (README) certifies the defaults.
 add_test(NAME conformance_quick COMMAND ${CMAKE_COMMAND}
   -DTOOL=${_tool} -DOUT=${_out}/quick -DEXPECT=pass -DPLOTS=ON
-  "-DARGS=--quick;--duration;40;--table4-seconds;4;--threshold;compute_p99_9_us=1000;--threshold;deadline_misses_step=50"
+  "-DARGS=--quick;--duration;40;--table4-seconds;4;--threshold;compute_p99_9_us=off;--threshold;compute_cpu_p99_9_us=1000;--threshold;deadline_misses_step=50"
   "-DEXPECT_ZERO=step_allocations;step_page_faults"
   -P ${_check})
 

@@ -47,8 +47,15 @@ class WakeupPeer {
     return true;
   }
   std::string describe() const {
-    std::string s = "wake-up peer (" + std::string(realtime() ? "SCHED_FIFO 80" : "normal scheduling") + "), late wake-ups per CPU:";
-    for (const PerCpu& p : per_cpu_) s += " " + std::to_string(p.misses.load()) + "/" + std::to_string(p.cycles.load());
+    std::string s = "wake-up peer (";
+    s += realtime() ? "SCHED_FIFO 80" : "normal scheduling";
+    s += "), late wake-ups per CPU:";
+    for (const PerCpu& p : per_cpu_) {  // appended piece by piece (GCC 12 -Wrestrict on "x" + to_string)
+      s += ' ';
+      s += std::to_string(p.misses.load());
+      s += '/';
+      s += std::to_string(p.cycles.load());
+    }
     return s;
   }
 

@@ -2,6 +2,8 @@
 // infeasibility certificates, soft rows (eq 19), input validation and zero allocations.
 #include <gtest/gtest.h>
 
+#include <fstream>
+
 #include "alloc_counter.hpp"
 #include "qp_test_util.hpp"
 #include "semsafe/error.hpp"
@@ -301,6 +303,61 @@ TEST(DenseQp, InfeasibleProblemsGiveCertificates) {
   b.ub = VectorXd::Constant(2, 1.0);
   ASSERT_EQ(solver.solve(b.view(), r), Status::kInfeasible);
   EXPECT_TRUE(check_certificate(b, r, 1e-12).empty()) << check_certificate(b, r, 1e-12);
+}
+
+// A soft problem (eq 19) whose hard part — joint-velocity rows and torque bounds of the torque
+// filter, captured from a re-targeted adversarial episode at γ₁ = γ₂ = 4 — is infeasible. The
+// solver used to start from the unconstrained slack minimum t = −ρ/γ ≈ −1e14 and to scale its
+// violation test by ‖(x, t)‖∞, so a slack of 2e23 hid a 21 N·m bound violation and the problem was
+// reported solved. It must be infeasible with a valid Farkas certificate over the hard rows.
+TEST(DenseQp, SoftProblemWithConflictingHardPartIsInfeasible) {
+  std::ifstream in(std::string(SEMSAFE_TEST_DATA_DIR) + "/qp/soft_torque_hard_rows_conflict.txt");
+  ASSERT_TRUE(in.good());
+  int n = 0, m = 0, soft = 0;
+  in >> n >> m >> soft;
+  ASSERT_EQ(soft, 1);
+  OwnedProblem p;
+  p.P.resize(n, n);
+  p.A.resize(m, n);
+  p.q.resize(n);
+  p.l.resize(m);
+  p.u.resize(m);
+  p.lb.resize(n);
+  p.ub.resize(n);
+  p.soft_linear.resize(m);
+  auto read = [&](double& v) {
+    std::string t;
+    in >> t;
+    v = std::stod(t);  // reads "inf" and "-inf" too
+  };
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < n; ++j) read(p.P(i, j));
+  for (int i = 0; i < n; ++i) read(p.q[i]);
+  for (int i = 0; i < m; ++i)
+    for (int j = 0; j < n; ++j) read(p.A(i, j));
+  for (auto* v : {&p.l, &p.u}) for (int i = 0; i < m; ++i) read((*v)[i]);
+  for (auto* v : {&p.lb, &p.ub}) for (int j = 0; j < n; ++j) read((*v)[j]);
+  for (int i = 0; i < m; ++i) read(p.soft_linear[i]);
+  ASSERT_TRUE(in.good());
+  DenseQpSolver solver(n, m, m);
+  Result r(n, m);
+  const Status st = solver.solve(p.view(), r);
+  if (st == Status::kSolved) {  // would have to be a true solution — it is not one (the old bug)
+    double viol = 0.0;
+    for (int j = 0; j < n; ++j) viol = std::max({viol, p.lb[j] - r.x()[j], r.x()[j] - p.ub[j]});
+    FAIL() << "reported solved: bound violation " << viol << ", slack max " << r.slack().maxCoeff();
+  }
+  ASSERT_EQ(st, Status::kInfeasible);
+  // the certificate: only hard rows may carry weight (a soft row can always be met by its slack)
+  const VectorXd y = r.certificate_y();
+  double soft_weight = 0.0;
+  for (int i = 0; i < m; ++i)
+    if (p.soft_linear[i] > 0.0) soft_weight = std::max(soft_weight, std::abs(y[i]));
+  EXPECT_EQ(soft_weight, 0.0);
+  OwnedProblem hard = p;
+  hard.soft_linear.resize(0);
+  const std::string err = check_certificate(hard, r, 1e-9);
+  EXPECT_TRUE(err.empty()) << err;
 }
 
 TEST(DenseQp, NotConvexDetected) {
