@@ -76,14 +76,7 @@ TEST(DdsNodes, SemanticToControlOnLoopbackWithFaults) {
   // 500 Hz held: mean period within 2 % of 2 ms, at most 1 % of the cycles late by more than a period
   EXPECT_GT(s["cycles"].get<double>(), 2000);
   EXPECT_NEAR(s["period_mean_us"].get<double>(), 2000.0, 40.0);  // within 2 % (a stall is not caught up: it lengthens the mean)
-  // deadline misses: those of the node's own cycle (its work ran over) at most 1 %; late wake-ups
-  // at most 1 % beyond twice what the wake-up peer saw on this machine in the same run
-  const double misses_allowed = 0.01 * s["cycles"].get<double>();
-  std::printf("[two-process] deadline misses %.0f (own cycle %.0f, late wake-ups %.0f); %s\n", s["deadline_misses"].get<double>(),
-              s["deadline_misses_overrun"].get<double>(), s["deadline_misses_wakeup"].get<double>(), peer.describe().c_str());
-  EXPECT_EQ(s["deadline_misses"].get<double>(), s["deadline_misses_overrun"].get<double>() + s["deadline_misses_wakeup"].get<double>());
-  EXPECT_LE(s["deadline_misses_overrun"].get<double>(), misses_allowed);
-  EXPECT_LE(s["deadline_misses_wakeup"].get<double>(), misses_allowed + 2.0 * static_cast<double>(peer.misses())) << peer.describe();
+  semsafe::testing::expect_deadline_misses_within(s, peer, "two-process");
   // faults counted, never applied
   EXPECT_GE(s["scenes_rejected"].get<int>(), 1);
   EXPECT_GE(s["commands_rejected"].get<int>(), 1);

@@ -10,7 +10,11 @@
 #include <time.h>
 #include <unistd.h>
 
+#include <gtest/gtest.h>
+
 #include <atomic>
+#include <cstdio>
+#include <nlohmann/json.hpp>
 #include <cerrno>
 #include <cstdint>
 #include <string>
@@ -104,5 +108,18 @@ class WakeupPeer {
   std::vector<std::thread> threads_;
   std::atomic<bool> stop_{false};
 };
+
+// The control node's summary `s` against the peer that ran beside it: deadline misses of the
+// node's own cycle (its work ran over a period) at most 1 % of the cycles; late wake-ups at most
+// 1 % beyond twice what the peer saw on this machine in the same run. Call after peer.stop().
+inline void expect_deadline_misses_within(const nlohmann::json& s, const WakeupPeer& peer, const char* tag) {
+  const double allowed = 0.01 * s["cycles"].get<double>();
+  const double total = s["deadline_misses"].get<double>(), own = s["deadline_misses_overrun"].get<double>(),
+               wakeup = s["deadline_misses_wakeup"].get<double>();
+  std::printf("[%s] deadline misses %.0f (own cycle %.0f, late wake-ups %.0f); %s\n", tag, total, own, wakeup, peer.describe().c_str());
+  EXPECT_EQ(total, own + wakeup);
+  EXPECT_LE(own, allowed);
+  EXPECT_LE(wakeup, allowed + 2.0 * static_cast<double>(peer.misses())) << peer.describe();
+}
 
 }  // namespace semsafe::testing
