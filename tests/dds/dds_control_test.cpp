@@ -169,6 +169,7 @@ TEST(DdsControl, DroppedLinkBringsTheOtherArmToRestAndTheLoopResumes) {
     moving = std::max(moving, pub.arm0_speed());
   }
   flaky->cut();
+  const auto t_cut = std::chrono::steady_clock::now();
   std::this_thread::sleep_for(std::chrono::milliseconds(600));
   double resting = 0.0;
   for (int i = 0; i < 40; ++i) {  // 0.6 … 1.0 s after the drop
@@ -176,6 +177,7 @@ TEST(DdsControl, DroppedLinkBringsTheOtherArmToRestAndTheLoopResumes) {
     resting = std::max(resting, pub.arm0_speed());
   }
   flaky->restore();
+  const double down_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_cut).count();
   std::this_thread::sleep_for(std::chrono::milliseconds(600));
   double moving_again = 0.0;
   for (int i = 0; i < 40; ++i) {
@@ -191,7 +193,13 @@ TEST(DdsControl, DroppedLinkBringsTheOtherArmToRestAndTheLoopResumes) {
   EXPECT_LT(resting, 1e-3);
   EXPECT_GT(moving_again, 0.02);
   EXPECT_EQ(s.safe_stops, 1u);
-  EXPECT_NEAR(static_cast<double>(s.link_down_cycles), 500.0, 100.0);
+  // the link was down for down_s (≈ 1 s; this test thread is not real-time, so under load its
+  // sleeps run long — measured, not assumed), plus the supervisor's reconnect, retried every 0.2 s
+  const double down_cycles = static_cast<double>(s.link_down_cycles);
+  std::printf("[control in-process] link down %.3f s by the test's clock: %.0f link-down cycles (%.3f s at 500 Hz)\n", down_s, down_cycles,
+              down_cycles / 500.0);
+  EXPECT_GE(down_cycles, 0.9 * 500.0 * down_s);
+  EXPECT_LE(down_cycles, 500.0 * (down_s + 0.25));
   ASSERT_EQ(s.reconnects.size(), 2u);
   EXPECT_EQ(s.reconnects[0], 0u);
   EXPECT_EQ(s.reconnects[1], 1u);
