@@ -372,9 +372,9 @@ struct CellFilter::Impl {
   }
 
   // An audit of a solve reported as solved: its bounds (the torque or velocity limits) and rows
-  // (relaxed by non-negative slacks) hold to a tolerance relative to their scale. The dual
-  // active-set method checks its own iterates with a tolerance that grows with ‖x‖∞, which the
-  // slack variables can make large; a command outside its limits is never sent.
+  // (relaxed by non-negative slacks) hold to a tolerance relative to their scale. Defence in
+  // depth: the dense solver once reported infeasible soft problems as solved (fixed in
+  // src/qp/dense_qp.cpp); whatever a solver reports, a command outside its limits is never sent.
   bool solution_holds(int m, bool velocity_relaxed_bounds) const noexcept {
     const auto x = result.x();
     if (!x.allFinite()) return false;
