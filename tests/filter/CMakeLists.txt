@@ -1,4 +1,19 @@
 semsafe_add_test(test_filter SOURCES test_filter.cpp LABELS filter)
+# The closed-loop episode tests (minutes in Release) and the semantic-row tests run as ctest
+# entries of their own, so ctest -j spreads them and each stays well inside its timeout under the
+# sanitizers too (ASan+UBSan run them ~30x slower).
+set(_filter_parts "episodes=*ForwardInvariance*:*SlackRetry*" "semantics=SemanticRows.*:*Table4*")
+set(_filter_rest "")
+foreach(_part IN LISTS _filter_parts)
+  string(REPLACE "=" ";" _kv "${_part}")
+  list(GET _kv 0 _name)
+  list(GET _kv 1 _pattern)
+  add_test(NAME test_filter_${_name} COMMAND test_filter --gtest_brief=1 --gtest_filter=${_pattern})
+  set_tests_properties(test_filter_${_name} PROPERTIES LABELS filter TIMEOUT 600)
+  string(APPEND _filter_rest ":${_pattern}")
+endforeach()
+string(SUBSTRING "${_filter_rest}" 1 -1 _filter_rest)
+set_tests_properties(test_filter PROPERTIES ENVIRONMENT "GTEST_FILTER=-${_filter_rest}")
 semsafe_add_benchmark(semsafe_bench_filter SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/../bench/filter_bench.cpp)
 if(TARGET semsafe_bench_filter)
   target_include_directories(semsafe_bench_filter PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})

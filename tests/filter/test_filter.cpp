@@ -273,7 +273,10 @@ TEST(TorqueFilter, SlackRetryKeepsTheJointLimitRowsHard) {
   s.far_field_distance_m = 0.0;
   CellFilter f(cell(), FilterLevel::kTorque, s, semsafe::testing::cell_environment());
   semsafe::testing::Plant plant(cell(), FilterLevel::kTorque, s.period_s);
-  std::mt19937 rng(21);
+  // Seed 14 meets its first infeasible hard QP 270 steps into the second episode (seed 21, the
+  // forward-invariance seed, needs 18 episodes: 10 s here, minutes under the sanitizers); with the
+  // C_lim rows softened this seed fails with a C_lim row residual of −0.19.
+  std::mt19937 rng(14);
   Eigen::VectorXd cmd(f.dof()), zero = Eigen::VectorXd::Zero(f.dof());
   std::vector<std::unique_ptr<Data>> dd;
   for (const auto& r : cell().robots) dd.push_back(std::make_unique<Data>(r.model));
