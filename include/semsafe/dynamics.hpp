@@ -47,7 +47,7 @@ struct Data {
   Eigen::MatrixXd Jbar;       // J̄ = M⁻¹ Jᵀ Λ, n×6 (dynamically consistent inverse)
   Eigen::MatrixXd N;          // N = I − J̄ J, n×n (null-space projector; Γ_N = Nᵀ Γ₀, eq 32)
   Eigen::MatrixXd MinvJt;     // M⁻¹ Jᵀ, n×6
-  double lambda_min_eig = 0;  // smallest eigenvalue of J M⁻¹ Jᵀ seen by osc_terms
+  double lambda_min_eig = 0;  // smallest eigenvalue μ_min of J M⁻¹ Jᵀ (osc_terms); undamped: a lower bound > eps
   double lambda_damping = 0;  // damping λ² that osc_terms applied
   // --- internal RNEA / CRBA scratch ---
   std::vector<Vec3> w, wd, a, f, n;
@@ -102,6 +102,9 @@ void mass_solve(const Data& data, Eigen::Ref<Eigen::MatrixXd> x) noexcept;
 // λ² = 0 while the smallest eigenvalue μ_min of J M⁻¹ Jᵀ is ≥ eps, and λ² = (1 − (μ_min/eps)²) ·
 // lambda2_max below it (a variable damped inverse that is continuous in q), so Λ stays bounded near
 // singularities. Units of eps and lambda2_max are those of J M⁻¹ Jᵀ (1/kg for the linear block).
+// Away from singularities (‖(J M⁻¹ Jᵀ)⁻¹‖_F < 1/eps, which proves μ_min > eps) Λ comes from a
+// Cholesky factorisation and lambda_min_eig holds the lower bound 1/‖Λ‖_F; otherwise from the
+// eigendecomposition, and lambda_min_eig is μ_min itself.
 void osc_terms(Data& data, const Eigen::Ref<const Matrix6Xd>& J, double eps = 1e-3, double lambda2_max = 1e-2) noexcept;
 
 // Forward dynamics q̈ = M⁻¹(τ − c − g) via CRBA + Cholesky. Writes data.qdd and returns it.

@@ -4,6 +4,8 @@
 // usable by the filter (world-aligned Jacobians, CoMs, axes).
 #include "semsafe/dynamics.hpp"
 
+#include <Eigen/Cholesky>
+
 #include <Eigen/Eigenvalues>
 #include <cmath>
 
@@ -319,6 +321,23 @@ void osc_terms(Data& d, const Eigen::Ref<const Matrix6Xd>& J, double eps, double
   Matrix6d A;
   A.noalias() = J * d.MinvJt;
   A = 0.5 * (A + A.transpose());
+  // Undamped fast path: A = L Lᵀ and Λ = A⁻¹. Every eigenvalue of A is ≥ 1/λ_max(Λ) ≥ 1/‖Λ‖_F,
+  // so ‖Λ‖_F < 1/eps proves μ_min > eps (no damping) without the eigendecomposition; only states
+  // near a singularity (μ_min < √6·eps at most) take the eigen path below.
+  const Eigen::LLT<Matrix6d> llt(A);
+  if (llt.info() == Eigen::Success) {
+    d.Lambda = llt.solve(Matrix6d::Identity());
+    const double fro = d.Lambda.norm();
+    if (std::isfinite(fro) && fro * eps < 1.0) {
+      d.Lambda = 0.5 * (d.Lambda + d.Lambda.transpose());
+      d.lambda_min_eig = 1.0 / fro;
+      d.lambda_damping = 0.0;
+      d.Jbar.noalias() = d.MinvJt * d.Lambda;
+      d.N.setIdentity();
+      d.N.noalias() -= d.Jbar * J;
+      return;
+    }
+  }
   Eigen::SelfAdjointEigenSolver<Matrix6d> es(A);
   const auto& mu = es.eigenvalues();
   d.lambda_min_eig = mu[0];

@@ -275,6 +275,42 @@ TEST_P(DynamicsProperties, OperationalSpaceIdentities) {
   }
 }
 
+// Λ against an independent inverse and eigendecomposition of J M⁻¹ Jᵀ (Eigen's FullPivLU and
+// SelfAdjointEigenSolver on the test's own M⁻¹): osc_terms' undamped Cholesky path must give the
+// same Λ, and its lambda_min_eig must be a true lower bound of μ_min above eps; a damped state must
+// have μ_min < eps, and there lambda_min_eig is μ_min itself.
+TEST_P(DynamicsProperties, LambdaMatchesAnIndependentInverseOnBothPaths) {
+  Data d(model);
+  std::mt19937 rng(17);
+  const int tip = model.require_frame("flange");
+  const double eps = 1e-3;
+  int undamped = 0, damped = 0;
+  for (int s = 0; s < kStates; ++s) {
+    Eigen::VectorXd q = random_q(model, rng);
+    if (s % 4 == 0) q.tail(model.dof() - 1) *= 0.02;  // near the stretched-out singularity
+    semsafe::crba(model, d, q);
+    ASSERT_TRUE(semsafe::cholesky(d));
+    const semsafe::Matrix6Xd J = semsafe::frame_jacobian(model, d, tip);
+    semsafe::osc_terms(d, J, eps);
+    const Eigen::MatrixXd A = J * d.M.inverse() * J.transpose();
+    const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(0.5 * (A + A.transpose()));
+    const double mu_min = es.eigenvalues()[0];
+    if (d.lambda_damping == 0.0) {
+      ++undamped;
+      const Eigen::MatrixXd inv = A.fullPivLu().inverse();
+      EXPECT_LT((d.Lambda - inv).norm(), 1e-9 * inv.norm()) << "state " << s;
+      EXPECT_GT(d.lambda_min_eig, eps);
+      EXPECT_LE(d.lambda_min_eig, mu_min * (1.0 + 1e-9));
+    } else {
+      ++damped;
+      EXPECT_LT(mu_min, eps * (1.0 + 1e-9)) << "damped although μ_min = " << mu_min;
+      EXPECT_NEAR(d.lambda_min_eig, mu_min, 1e-9 * std::max(1.0, es.eigenvalues().maxCoeff()));
+    }
+  }
+  std::printf("[%s] osc_terms: %d undamped, %d damped\n", GetParam().c_str(), undamped, damped);
+  EXPECT_GT(undamped, kStates / 2);
+}
+
 TEST_P(DynamicsProperties, DampingBoundsLambdaAtASingularity) {
   Data d(model);
   Eigen::VectorXd q = Eigen::VectorXd::Zero(model.dof());  // fully stretched UR / WAM: singular
