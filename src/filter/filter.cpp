@@ -302,14 +302,21 @@ struct CellFilter::Impl {
       default: twist_pairing<0>(a.zwT.data(), mask, w, out, a.dof); break;
     }
   }
-  // out[k] += mask[k] · Σ_i zwT(k, i) w_i over the joints k (D = dof at compile time, 0: run time).
+  // out[k] += mask[k] · Σ_i zwT(k, i) w_i over the joints k (D = dof at compile time, 0: run time):
+  // a fixed-size D×6 matrix-vector product, which Eigen vectorises down zwT's contiguous columns.
   template <int D>
   static void twist_pairing(const double* zwT, const double* mask, const double (&w)[6], double* out, int dof_rt) noexcept {
-    const int dof = D > 0 ? D : dof_rt;
-    for (int k = 0; k < dof; ++k) {
-      double acc = zwT[k] * w[0];
-      for (int i = 1; i < 6; ++i) acc += zwT[i * dof + k] * w[i];
-      out[k] += mask[k] * acc;
+    if constexpr (D > 0) {
+      (void)dof_rt;
+      using VecD = Eigen::Matrix<double, D, 1>;
+      const VecD acc = Eigen::Map<const Eigen::Matrix<double, D, 6>>(zwT).lazyProduct(Eigen::Map<const Vector6d>(w));
+      Eigen::Map<VecD>(out) += Eigen::Map<const VecD>(mask).cwiseProduct(acc);
+    } else {
+      for (int k = 0; k < dof_rt; ++k) {
+        double acc = zwT[k] * w[0];
+        for (int i = 1; i < 6; ++i) acc += zwT[i * dof_rt + k] * w[i];
+        out[k] += mask[k] * acc;
+      }
     }
   }
 
