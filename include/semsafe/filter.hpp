@@ -57,7 +57,11 @@ struct FilterSettings {
   double margin_self_m = 0.02;          // extra clearance for C_self
   double margin_env_m = 0.02;           // extra clearance for C_env
   int within_arm_min_separation = 3;    // self pairs within an arm: links at least this far apart
-  std::array<ClassK, kNumBarrierCategories> class_k{};
+  // Class-K gains per category (C_lim, C_self, C_env, C_sem). Torque level, C_self and C_env:
+  // γ₁ = 4, γ₂ = 20 — with γ₁ = γ₂ = 10 the torque limits could not stop re-targeted arms in
+  // time (h_self −2.4 mm over 200 × 10 s episodes); these gains gave h ≥ +0.1 mm (the row margin)
+  // with 54 soft-retry steps in 10⁶ (src/filter/README.md).
+  std::array<ClassK, kNumBarrierCategories> class_k{{ClassK{}, ClassK{5.0, 4.0, 20.0}, ClassK{5.0, 4.0, 20.0}, ClassK{}}};
   double soft_rho = 1e6;                // eq 19 penalty for the soft retry
   double soft_activation = 0.1;         // rows with h below this (or violated by the nominal) are soft in the retry
   // Objective weights (eqs 25–27): task (translation, rotation) and null-space joint weights.

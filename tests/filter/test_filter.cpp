@@ -191,11 +191,10 @@ TEST_P(BothLevels, ForwardInvarianceUnderAdversarialNominal) {
   CellFilter f(cell(), level, s, semsafe::testing::cell_environment());
   semsafe::testing::Plant plant(cell(), level, s.period_s);
   std::mt19937 rng(level == FilterLevel::kTorque ? 21 : 12);
-  // Velocity level: a new adversarial target every 2 s. Torque level: one target per episode —
-  // re-targeting every 2 s makes the hard QP infeasible on ~90 of 10⁶ steps (the torque limits
-  // cannot realise the HOCBF at γ₁ = γ₂ = 10 from some states); the slack rows then let h_self
-  // reach −2.4 mm. That input-limit compatibility is open work (see src/filter/README.md).
-  const int retarget = level == FilterLevel::kVelocity ? 1000 : 1 << 30;
+  // A new adversarial target every 2 s at both levels. (At the torque level with γ₁ = γ₂ = 10 for
+  // C_self/C_env the torque limits could not realise the HOCBF from some of the states this
+  // reaches: h_self −2.4 mm; the default gains are now γ₁ = 4, γ₂ = 20, src/filter/README.md.)
+  const int retarget = 1000;
 #if defined(SEMSAFE_SANITIZER_BUILD)
   const int starts = 20, steps = 1000;  // sanitizer build (tests/CMakeLists.txt): memory/UB, not statistics
 #else
@@ -271,6 +270,9 @@ TEST_P(BothLevels, ForwardInvarianceUnderAdversarialNominal) {
 TEST(TorqueFilter, SlackRetryKeepsTheJointLimitRowsHard) {
   FilterSettings s;
   s.far_field_distance_m = 0.0;
+  // the former C_self/C_env gains γ₁ = γ₂ = 10, which the torque limits cannot always realise: the
+  // soft retry runs within a few episodes (with the defaults, γ₁ = 4, γ₂ = 20, it took 106)
+  for (const auto c : {BarrierCategory::kSelf, BarrierCategory::kEnvironment}) s.class_k[static_cast<std::size_t>(c)] = ClassK{5.0, 10.0, 10.0};
   CellFilter f(cell(), FilterLevel::kTorque, s, semsafe::testing::cell_environment());
   semsafe::testing::Plant plant(cell(), FilterLevel::kTorque, s.period_s);
   // Seed 14 meets its first infeasible hard QP 270 steps into the second episode (seed 21, the
