@@ -226,6 +226,8 @@ typedef struct semsafe_filter_settings_t {
   double margin_self_m;              /* extra clearance for C_self [m] (≥ 0) */
   double margin_env_m;               /* extra clearance for C_env [m] (≥ 0) */
   int32_t within_arm_min_separation; /* self pairs within an arm: links at least this far apart */
+  /* per category (index = semsafe_category_t). Defaults: γ = 5; torque level γ₁ = γ₂ = 10 for
+     C_lim and C_sem, γ₁ = 4, γ₂ = 20 for C_self and C_env */
   semsafe_class_k_t class_k[SEMSAFE_CATEGORY_COUNT];
   double soft_rho;                   /* eq 19 slack penalty for the soft retry (> 0) */
   double soft_activation;            /* rows with h below this are soft in the retry */
