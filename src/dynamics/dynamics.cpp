@@ -5,7 +5,6 @@
 #include "semsafe/dynamics.hpp"
 
 #include <Eigen/Cholesky>
-
 #include <Eigen/Eigenvalues>
 #include <cmath>
 
@@ -315,30 +314,26 @@ void mass_solve(const Data& d, Eigen::Ref<Eigen::MatrixXd> x) noexcept {
   }
 }
 
-void osc_terms(Data& d, const Eigen::Ref<const Matrix6Xd>& J, double eps, double lambda2_max) noexcept {
-  d.MinvJt = J.transpose();
-  mass_solve(d, d.MinvJt);
-  Matrix6d A;
-  A.noalias() = J * d.MinvJt;
-  A = 0.5 * (A + A.transpose());
-  // Undamped fast path: A = L Lᵀ and Λ = A⁻¹. Every eigenvalue of A is ≥ 1/λ_max(Λ) ≥ 1/‖Λ‖_F,
-  // so ‖Λ‖_F < 1/eps proves μ_min > eps (no damping) without the eigendecomposition; only states
-  // near a singularity (μ_min < √6·eps at most) take the eigen path below.
+namespace {
+// Undamped Λ = A⁻¹ from A = L Lᵀ. Every eigenvalue of A is ≥ 1/λ_max(Λ) ≥ 1/‖Λ‖_F, so ‖Λ‖_F <
+// 1/eps proves μ_min > eps (no damping) without the eigendecomposition. False (d.Lambda then
+// unspecified) when A is not positive definite or the bound does not prove it: at most μ_min <
+// √6·eps, near a singularity.
+bool undamped_lambda(Data& d, const Matrix6d& A, double eps) noexcept {
   const Eigen::LLT<Matrix6d> llt(A);
-  if (llt.info() == Eigen::Success) {
-    d.Lambda = llt.solve(Matrix6d::Identity());
-    const double fro = d.Lambda.norm();
-    if (std::isfinite(fro) && fro * eps < 1.0) {
-      d.Lambda = 0.5 * (d.Lambda + d.Lambda.transpose());
-      d.lambda_min_eig = 1.0 / fro;
-      d.lambda_damping = 0.0;
-      d.Jbar.noalias() = d.MinvJt * d.Lambda;
-      d.N.setIdentity();
-      d.N.noalias() -= d.Jbar * J;
-      return;
-    }
-  }
-  Eigen::SelfAdjointEigenSolver<Matrix6d> es(A);
+  if (llt.info() != Eigen::Success) return false;
+  d.Lambda = llt.solve(Matrix6d::Identity());
+  const double fro = d.Lambda.norm();
+  if (!(std::isfinite(fro) && fro * eps < 1.0)) return false;
+  d.Lambda = 0.5 * (d.Lambda + d.Lambda.transpose().eval());
+  d.lambda_min_eig = 1.0 / fro;
+  d.lambda_damping = 0.0;
+  return true;
+}
+
+// Λ from the eigendecomposition of A, with the variable damping below μ_min = eps.
+void damped_lambda(Data& d, const Matrix6d& A, double eps, double lambda2_max) noexcept {
+  const Eigen::SelfAdjointEigenSolver<Matrix6d> es(A);
   const auto& mu = es.eigenvalues();
   d.lambda_min_eig = mu[0];
   const double ratio = mu[0] / eps;
@@ -346,6 +341,16 @@ void osc_terms(Data& d, const Eigen::Ref<const Matrix6Xd>& J, double eps, double
   Vector6d inv;
   for (int k = 0; k < 6; ++k) inv[k] = 1.0 / (std::max(mu[k], 0.0) + d.lambda_damping);
   d.Lambda.noalias() = es.eigenvectors() * inv.asDiagonal() * es.eigenvectors().transpose();
+}
+}  // namespace
+
+void osc_terms(Data& d, const Eigen::Ref<const Matrix6Xd>& J, double eps, double lambda2_max) noexcept {
+  d.MinvJt = J.transpose();
+  mass_solve(d, d.MinvJt);
+  Matrix6d A;
+  A.noalias() = J * d.MinvJt;
+  A = 0.5 * (A + A.transpose().eval());
+  if (!undamped_lambda(d, A, eps)) damped_lambda(d, A, eps, lambda2_max);
   d.Jbar.noalias() = d.MinvJt * d.Lambda;
   d.N.setIdentity();
   d.N.noalias() -= d.Jbar * J;
