@@ -1,10 +1,16 @@
 // Full filter step on the paper's dual-arm cell (both arms' dynamics, all rows, QP), in closed loop
 // with a plant and an adversarial nominal (task targets through the laptop and the other arm).
-// Reports p50/p99/p99.9/max of the step time [µs], rows and QP iterations as counters.
+// Reports p50/p99/p99.9/max of the step time [µs], the same over replay minima (the step's own
+// work without the machine's interruptions), rows and QP iterations as counters.
 #include <benchmark/benchmark.h>
+#include <sched.h>
 
 #include <algorithm>
 #include <chrono>
+#include <cstdint>
+#include <fstream>
+#include <limits>
+#include <string>
 #include <vector>
 
 #include "filter_test_util.hpp"
@@ -44,15 +50,48 @@ Environment scaled_environment(int extra) {
   return env;
 }
 
-// p50/p99/p99.9/max of the per-step times [µs] as counters (sorts `samples`).
-void report_percentiles(benchmark::State& st, std::vector<double>& samples) {
-  std::sort(samples.begin(), samples.end());
-  auto pct = [&](double p) { return samples.empty() ? 0.0 : samples[std::min(samples.size() - 1, static_cast<std::size_t>(p * samples.size()))]; };
-  st.counters["p50_us"] = pct(0.50);
-  st.counters["p99_us"] = pct(0.99);
-  st.counters["p999_us"] = pct(0.999);
-  st.counters["max_us"] = samples.empty() ? 0.0 : samples.back();
+constexpr long kEpisodeSteps = 2500;  // the closed loop restarts from the same state every 5 s
+
+// The p-quantile of sorted `v`.
+double quantile(const std::vector<double>& v, double p) {
+  return v.empty() ? 0.0 : v[std::min(v.size() - 1, static_cast<std::size_t>(p * static_cast<double>(v.size())))];
 }
+
+// p50/p99/p99.9/max of the per-step times [µs] as counters (sorts `samples`), and the same
+// percentiles of the replay minima: `replay_min[i]` is the fastest of all the runs of step i of the
+// (deterministic, repeated) episode. The machine's interruptions (timer ticks, hypervisor exits:
+// thousands per second of 10–40 µs on the development VM) land on random steps, so the minimum over
+// replays removes them and leaves what the step's own work costs; its p99.9 is the step's
+// intrinsic tail (costly steps: contact, active-set changes), the wall p99.9 is what a real-time
+// loop on this machine sees.
+void report_percentiles(benchmark::State& st, std::vector<double>& samples, std::vector<double> replay_min) {
+  std::sort(samples.begin(), samples.end());
+  st.counters["p50_us"] = quantile(samples, 0.50);
+  st.counters["p99_us"] = quantile(samples, 0.99);
+  st.counters["p999_us"] = quantile(samples, 0.999);
+  st.counters["max_us"] = samples.empty() ? 0.0 : samples.back();
+  // only when every step index was replayed at least twice
+  if (static_cast<long>(samples.size()) < 2 * kEpisodeSteps) return;
+  std::sort(replay_min.begin(), replay_min.end());
+  st.counters["replay_min_p50_us"] = quantile(replay_min, 0.50);
+  st.counters["replay_min_p999_us"] = quantile(replay_min, 0.999);
+  st.counters["replay_min_max_us"] = replay_min.back();
+}
+
+// Times one step into `samples` and into the replay minimum of its index in the episode.
+struct StepClock {
+  std::vector<double> samples, replay_min;
+  long k = 0;
+  StepClock() : replay_min(kEpisodeSteps, std::numeric_limits<double>::infinity()) { samples.reserve(1 << 22); }
+  void record(benchmark::State& st, double us) {
+    st.SetIterationTime(us * 1e-6);
+    if (samples.size() < samples.capacity()) samples.push_back(us);
+    double& m = replay_min[static_cast<std::size_t>(k % kEpisodeSteps)];
+    m = std::min(m, us);
+    ++k;
+  }
+  void report(benchmark::State& st) { report_percentiles(st, samples, replay_min); }
+};
 
 void filter_step(benchmark::State& st, FilterLevel level, int arms, int extra_obstacles) {
   const Cell cell = scaled_cell(arms);
@@ -73,30 +112,27 @@ void filter_step(benchmark::State& st, FilterLevel level, int arms, int extra_ob
                                                           : TaskTarget{true, Vec3(0.35, y, 0.35), Mat3::Identity(), Vec3::Zero(), Vec3::Zero()};  // towards the other arm
   }
   Eigen::VectorXd cmd(n);
-  std::vector<double> samples;
-  samples.reserve(1 << 22);
+  StepClock clock;
   double rows = 0, iters = 0, active = 0;
-  long k = 0;
   for (auto _ : st) {
     const auto t0 = std::chrono::steady_clock::now();
     f.step(plant.q, plant.qd, nom, cmd);
     const auto t1 = std::chrono::steady_clock::now();
-    const double us = std::chrono::duration<double, std::micro>(t1 - t0).count();
-    st.SetIterationTime(us * 1e-6);
-    if (samples.size() < samples.capacity()) samples.push_back(us);
+    clock.record(st, std::chrono::duration<double, std::micro>(t1 - t0).count());
     rows += f.diagnostics().rows;
     iters += f.diagnostics().qp_iterations;
     active += f.diagnostics().active_rows;
     plant.step(cmd);
-    if (++k % 2500 == 0) {  // restart the episode every 5 s of simulated time
+    if (clock.k % kEpisodeSteps == 0) {  // restart the episode every 5 s of simulated time
       plant.q = q0;
       plant.qd.setZero();
     }
   }
-  report_percentiles(st, samples);
-  st.counters["rows"] = rows / static_cast<double>(k);
-  st.counters["qp_iterations"] = iters / static_cast<double>(k);
-  st.counters["active_rows"] = active / static_cast<double>(k);
+  clock.report(st);
+  const double steps = static_cast<double>(std::max(1L, clock.k));
+  st.counters["rows"] = rows / steps;
+  st.counters["qp_iterations"] = iters / steps;
+  st.counters["active_rows"] = active / steps;
 }
 
 // Peer for the tails: a fixed amount of work (a dependent floating-point chain, no memory
@@ -123,16 +159,13 @@ void fixed_work(benchmark::State& st) {
   };
   long iters = 1000;
   for (int k = 0; k < 6; ++k) iters = std::max(1L, static_cast<long>(static_cast<double>(iters) * target_us / std::max(1e-3, median_us(iters))));
-  std::vector<double> samples;
-  samples.reserve(1 << 22);
+  StepClock clock;  // every "step" is the same work, so its replay minima are all ≈ its p50
   for (auto _ : st) {
     const auto t0 = std::chrono::steady_clock::now();
     benchmark::DoNotOptimize(chain(iters));
-    const double us = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();
-    st.SetIterationTime(us * 1e-6);
-    if (samples.size() < samples.capacity()) samples.push_back(us);
+    clock.record(st, std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count());
   }
-  report_percentiles(st, samples);
+  clock.report(st);
 }
 
 BENCHMARK_CAPTURE(filter_step, velocity, FilterLevel::kVelocity, 2, 0)->Name("filter/velocity/dual_ur")->UseManualTime()->Unit(benchmark::kMicrosecond);
@@ -145,9 +178,75 @@ BENCHMARK_CAPTURE(filter_step, arms_2, FilterLevel::kTorque, 2, 0)->Name("filter
 BENCHMARK_CAPTURE(filter_step, arms_4, FilterLevel::kTorque, 4, 0)->Name("filter/torque/arms=4")->UseManualTime()->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(filter_step, arms_8, FilterLevel::kTorque, 8, 0)->Name("filter/torque/arms=8")->UseManualTime()->Unit(benchmark::kMicrosecond);
 
+// Second peer: the same fixed-length step made of dependent loads (a pointer chase through a
+// random cycle over 512 KiB, beyond L1, about the size of the filter's working set). The
+// arithmetic peer above does not see a neighbour on the host that competes for the shared caches
+// and memory; this one slows down with the filter when one does (compare the p50s across runs).
+void fixed_memory_work(benchmark::State& st) {
+  const double target_us = static_cast<double>(st.range(0));
+  const std::size_t n = (512 * 1024) / sizeof(std::size_t);
+  std::vector<std::size_t> next(n);
+  {
+    std::vector<std::size_t> order(n);
+    for (std::size_t i = 0; i < n; ++i) order[i] = i;
+    std::uint64_t r = 88172645463325252ULL;  // xorshift64: a fixed random cycle
+    for (std::size_t i = n - 1; i > 0; --i) {
+      r ^= r << 13, r ^= r >> 7, r ^= r << 17;
+      std::swap(order[i], order[r % (i + 1)]);
+    }
+    for (std::size_t i = 0; i < n; ++i) next[order[i]] = order[(i + 1) % n];
+  }
+  std::size_t at = 0;
+  auto chase = [&](long hops) {
+    for (long i = 0; i < hops; ++i) at = next[at];
+    return at;
+  };
+  auto median_us = [&](long hops) {
+    std::vector<double> t;
+    for (int k = 0; k < 101; ++k) {
+      const auto t0 = std::chrono::steady_clock::now();
+      benchmark::DoNotOptimize(chase(hops));
+      t.push_back(std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count());
+    }
+    std::nth_element(t.begin(), t.begin() + 50, t.end());
+    return t[50];
+  };
+  long hops = 1000;
+  for (int k = 0; k < 6; ++k) hops = std::max(1L, static_cast<long>(static_cast<double>(hops) * target_us / std::max(1e-3, median_us(hops))));
+  StepClock clock;
+  for (auto _ : st) {
+    const auto t0 = std::chrono::steady_clock::now();
+    benchmark::DoNotOptimize(chase(hops));
+    clock.record(st, std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count());
+  }
+  clock.report(st);
+  st.counters["hops"] = static_cast<double>(hops);
+}
+
 // the peers, at about the filter steps' medians (velocity, torque)
 BENCHMARK(fixed_work)->Name("machine/fixed_work/us")->Arg(15)->Arg(37)->UseManualTime()->Unit(benchmark::kMicrosecond);
+BENCHMARK(fixed_memory_work)->Name("machine/fixed_memory_work/us")->Arg(15)->Arg(37)->UseManualTime()->Unit(benchmark::kMicrosecond);
+
+// The run's scheduling facts, into the JSON context. Under SCHED_FIFO a benchmark that never sleeps
+// is throttled by the kernel's real-time bandwidth limit (kernel.sched_rt_runtime_us, 950000 of
+// every 1000000 µs by default): one ≈ 50 ms stall per second, which becomes every benchmark's
+// max_us (the percentiles are unaffected). A 500 Hz control loop sleeps and is never throttled.
+// For a meaningful max under FIFO, run with `sysctl kernel.sched_rt_runtime_us=-1` and restore it.
+void add_scheduling_context() {
+  const int policy = sched_getscheduler(0);
+  benchmark::AddCustomContext("sched_policy", policy == SCHED_FIFO ? "SCHED_FIFO" : policy == SCHED_RR ? "SCHED_RR" : "SCHED_OTHER");
+  std::ifstream rt("/proc/sys/kernel/sched_rt_runtime_us");
+  std::string v;
+  if (rt >> v) benchmark::AddCustomContext("sched_rt_runtime_us", v);
+}
 
 }  // namespace
 
-BENCHMARK_MAIN();
+int main(int argc, char** argv) {
+  benchmark::Initialize(&argc, argv);
+  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
+  add_scheduling_context();
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}
