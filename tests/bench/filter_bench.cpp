@@ -135,39 +135,6 @@ void filter_step(benchmark::State& st, FilterLevel level, int arms, int extra_ob
   st.counters["active_rows"] = active / steps;
 }
 
-// Peer for the tails: a fixed amount of work (a dependent floating-point chain, no memory
-// traffic) calibrated to take `us` microseconds, timed exactly like a filter step. On a quiet
-// dedicated core its p99.9 would equal its p50; the excess is what the machine (timer interrupts,
-// the hypervisor) adds to any step of that length — compare the filter's percentiles with it.
-void fixed_work(benchmark::State& st) {
-  const double target_us = static_cast<double>(st.range(0));
-  volatile double seed = 1.0;
-  auto chain = [&](long iters) {
-    double x = seed;
-    for (long i = 0; i < iters; ++i) x = x * 1.0000001 + 1e-9;
-    return x;
-  };
-  auto median_us = [&](long iters) {
-    std::vector<double> t;
-    for (int k = 0; k < 101; ++k) {
-      const auto t0 = std::chrono::steady_clock::now();
-      benchmark::DoNotOptimize(chain(iters));
-      t.push_back(std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count());
-    }
-    std::nth_element(t.begin(), t.begin() + 50, t.end());
-    return t[50];
-  };
-  long iters = 1000;
-  for (int k = 0; k < 6; ++k) iters = std::max(1L, static_cast<long>(static_cast<double>(iters) * target_us / std::max(1e-3, median_us(iters))));
-  StepClock clock;  // every "step" is the same work, so its replay minima are all ≈ its p50
-  for (auto _ : st) {
-    const auto t0 = std::chrono::steady_clock::now();
-    benchmark::DoNotOptimize(chain(iters));
-    clock.record(st, std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count());
-  }
-  clock.report(st);
-}
-
 BENCHMARK_CAPTURE(filter_step, velocity, FilterLevel::kVelocity, 2, 0)->Name("filter/velocity/dual_ur")->UseManualTime()->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(filter_step, torque, FilterLevel::kTorque, 2, 0)->Name("filter/torque/dual_ur")->UseManualTime()->Unit(benchmark::kMicrosecond);
 // rows: extra obstacles add 3 rows per moving body each (≈ 36 rows per obstacle for the pair)
@@ -178,12 +145,49 @@ BENCHMARK_CAPTURE(filter_step, arms_2, FilterLevel::kTorque, 2, 0)->Name("filter
 BENCHMARK_CAPTURE(filter_step, arms_4, FilterLevel::kTorque, 4, 0)->Name("filter/torque/arms=4")->UseManualTime()->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(filter_step, arms_8, FilterLevel::kTorque, 8, 0)->Name("filter/torque/arms=8")->UseManualTime()->Unit(benchmark::kMicrosecond);
 
+// Runs `work(n)` (n units of fixed work, returning a value to keep) as a peer step: n is
+// calibrated so that the step's median takes st.range(0) µs, then each run is timed exactly like
+// a filter step. Every run is the same work, so its replay minima are all ≈ its p50.
+template <class Work>
+void peer_steps(benchmark::State& st, Work&& work) {
+  const double target_us = static_cast<double>(st.range(0));
+  auto time_us = [&](long n) {
+    const auto t0 = std::chrono::steady_clock::now();
+    benchmark::DoNotOptimize(work(n));
+    return std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();
+  };
+  auto median_us = [&](long n) {
+    std::vector<double> t(101);
+    for (double& x : t) x = time_us(n);
+    std::nth_element(t.begin(), t.begin() + 50, t.end());
+    return t[50];
+  };
+  long n = 1000;
+  for (int k = 0; k < 6; ++k) n = std::max(1L, static_cast<long>(static_cast<double>(n) * target_us / std::max(1e-3, median_us(n))));
+  StepClock clock;
+  for (auto _ : st) clock.record(st, time_us(n));
+  clock.report(st);
+  st.counters["work_units"] = static_cast<double>(n);
+}
+
+// Peer for the tails: a fixed amount of work (a dependent floating-point chain, no memory
+// traffic) calibrated to take `us` microseconds, timed exactly like a filter step. On a quiet
+// dedicated core its p99.9 would equal its p50; the excess is what the machine (timer interrupts,
+// the hypervisor) adds to any step of that length — compare the filter's percentiles with it.
+void fixed_work(benchmark::State& st) {
+  volatile double seed = 1.0;
+  peer_steps(st, [&](long iters) {
+    double x = seed;
+    for (long i = 0; i < iters; ++i) x = x * 1.0000001 + 1e-9;
+    return x;
+  });
+}
+
 // Second peer: the same fixed-length step made of dependent loads (a pointer chase through a
 // random cycle over 512 KiB, beyond L1, about the size of the filter's working set). The
 // arithmetic peer above does not see a neighbour on the host that competes for the shared caches
 // and memory; this one slows down with the filter when one does (compare the p50s across runs).
 void fixed_memory_work(benchmark::State& st) {
-  const double target_us = static_cast<double>(st.range(0));
   const std::size_t n = (512 * 1024) / sizeof(std::size_t);
   std::vector<std::size_t> next(n);
   {
@@ -197,30 +201,10 @@ void fixed_memory_work(benchmark::State& st) {
     for (std::size_t i = 0; i < n; ++i) next[order[i]] = order[(i + 1) % n];
   }
   std::size_t at = 0;
-  auto chase = [&](long hops) {
+  peer_steps(st, [&](long hops) {
     for (long i = 0; i < hops; ++i) at = next[at];
     return at;
-  };
-  auto median_us = [&](long hops) {
-    std::vector<double> t;
-    for (int k = 0; k < 101; ++k) {
-      const auto t0 = std::chrono::steady_clock::now();
-      benchmark::DoNotOptimize(chase(hops));
-      t.push_back(std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count());
-    }
-    std::nth_element(t.begin(), t.begin() + 50, t.end());
-    return t[50];
-  };
-  long hops = 1000;
-  for (int k = 0; k < 6; ++k) hops = std::max(1L, static_cast<long>(static_cast<double>(hops) * target_us / std::max(1e-3, median_us(hops))));
-  StepClock clock;
-  for (auto _ : st) {
-    const auto t0 = std::chrono::steady_clock::now();
-    benchmark::DoNotOptimize(chase(hops));
-    clock.record(st, std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count());
-  }
-  clock.report(st);
-  st.counters["hops"] = static_cast<double>(hops);
+  });
 }
 
 // the peers, at about the filter steps' medians (velocity, torque)
