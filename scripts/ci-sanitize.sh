@@ -19,13 +19,28 @@
 #   *_smoke (bench-smoke)     benchmarks are not built in this configuration
 #   *_tsan                    ThreadSanitizer tests: TSan cannot be combined with ASan
 #   python_*, rust_binding    load libsemsafe.so into an uninstrumented interpreter / cargo test
-#                             binary: the ASan runtime would have to be LD_PRELOADed and then
-#                             reports CPython's and Rust's own deliberate leaks; they run in the
-#                             normal (scripts/test.sh) build
+#                             binary, so they cannot run as plain ctest entries here; the
+#                             bindings stage below runs them with the sanitizer runtimes preloaded
+#                             (full scope; SEMSAFE_ASAN_BINDINGS=0/1 overrides)
 #   capi_abi                  compares the DWARF of the -g probe library: sanitizer instrumentation
 #                             is not the shipped ABI (checked in the normal build)
 #   install_*                 installs and rebuilds a consumer against the package: tests packaging,
 #                             not memory safety (runs in the normal build)
+# Bindings stage (after ctest): the Python binding's pytest suite and example under
+# /usr/bin/python3, and the Rust binding's integration tests (cargo builds normally; cargo's test
+# runner preloads the runtimes for the test binaries only), all against the instrumented
+# libsemsafe.so with libasan + libubsan preloaded. Memory errors and undefined behaviour fail the
+# stage; leak checking is off there (CPython and the Rust runtime keep allocations to exit by
+# design), it stays on for every C/C++ test above. A missing pytest/numpy or cargo fails the stage
+# (it is asked for explicitly), it is never a silent pass.
+# Pace: the DDS, RTDE and conformance tests run a 500 Hz loop against simulated controllers with
+# their own clocks and watchdogs; an instrumented step (≈ 3 ms) is longer than the 2 ms period. In
+# this build their real-time-pace expectations (mean period, deadline misses, links never dropped by
+# a watchdog, task progress within the test's wall time; the conformance timing and page-fault
+# thresholds) are printed as "[pace] not asserted" instead of checked (tests/support/pacing.hpp,
+# tests/conformance/CMakeLists.txt); every safety invariant and every rejection is still asserted,
+# and the Release suite asserts the pace on every CI run. Measured (full scope, 2026-12-18): build
+# 1309 s, ctest 44 entries in 1040 s, bindings ≈ 80 s.
 # LeakSanitizer suppressions: tests/capi/lsan.supp (libgfortran's start-up strdup, urdfdom's
 # parseURDF leak of a rejected document — both inside Debian libraries).
 set -euo pipefail
@@ -74,4 +89,29 @@ timeout --signal=TERM --kill-after=30 "$test_timeout" \
   [ "$rc" -eq 124 ] && echo "[sanitize] FAILED: ctest exceeded ${test_timeout}s" || echo "[sanitize] FAILED: ctest (exit $rc)"
   exit 1
 }
-echo "[sanitize] OK: ctest in $(( $(date +%s) - tstart )) s, total $(( $(date +%s) - start )) s"
+echo "[sanitize] OK: ctest in $(( $(date +%s) - tstart )) s"
+
+default_bindings=0
+[ "$scope" = full ] && default_bindings=1
+if [ "${SEMSAFE_ASAN_BINDINGS:-$default_bindings}" = 1 ]; then
+  bstart=$(date +%s)
+  lib="$build/libsemsafe.so"  # the product library (tests/capi/abi holds a probe of the same name)
+  [ -e "$lib" ] || { echo "[sanitize] FAILED: bindings stage: no $lib"; exit 1; }
+  preload="$(gcc -print-file-name=libasan.so):$(gcc -print-file-name=libubsan.so)"
+  bind_asan="${ASAN_OPTIONS/detect_leaks=1/detect_leaks=0}"
+  binding_fail() { echo "[sanitize] FAILED: bindings stage: $1"; exit 1; }
+  echo "[sanitize] bindings: Python (pytest + example) and Rust (cargo test) on $lib, runtimes preloaded"
+  ( cd "$here" && export SEMSAFE_LIBRARY="$lib" SEMSAFE_MODELS_DIR="$here/models" PYTHONDONTWRITEBYTECODE=1 &&
+    ASAN_OPTIONS="$bind_asan" LD_PRELOAD="$preload" timeout 900 /usr/bin/python3 bindings/python/tests/run_tests.py ) ||
+    binding_fail "python_binding (exit $?; 77 = pytest or numpy missing)"
+  ( cd "$here" && export SEMSAFE_LIBRARY="$lib" SEMSAFE_MODELS_DIR="$here/models" PYTHONPATH="$here/bindings/python" PYTHONDONTWRITEBYTECODE=1 &&
+    ASAN_OPTIONS="$bind_asan" LD_PRELOAD="$preload" timeout 900 /usr/bin/python3 examples/python_filter.py --steps 250 ) ||
+    binding_fail "python_example (exit $?)"
+  cargo=$(command -v cargo || echo "$HOME/.cargo/bin/cargo")
+  [ -x "$cargo" ] || binding_fail "cargo not found"
+  ( cd "$here/bindings/rust" && export SEMSAFE_LIB_DIR="$(dirname "$lib")" SEMSAFE_MODELS_DIR="$here/models" CARGO_TARGET_DIR="$build/rust-target" &&
+    ASAN_OPTIONS="$bind_asan" CARGO_TARGET_X86_64_UNKNOWN_LINUX_GNU_RUNNER="env LD_PRELOAD=$preload" \
+      timeout 1200 "$cargo" test --offline --quiet --tests ) || binding_fail "rust_binding (exit $?)"
+  echo "[sanitize] OK: bindings in $(( $(date +%s) - bstart )) s"
+fi
+echo "[sanitize] OK: total $(( $(date +%s) - start )) s"

@@ -7,6 +7,7 @@
 #include <thread>
 
 #include "alloc_counter.hpp"
+#include "pacing.hpp"
 #include "process.hpp"
 #include "semsafe/dds/control.hpp"
 #include "semsafe/dds/convert.hpp"
@@ -134,9 +135,9 @@ TEST(DdsControl, ControlThreadAllocatesNothingThroughFreshRejectedAndStaleScenes
   std::printf("[control in-process] %s\n[control in-process] control-thread allocations: %llu\n", s.to_json().c_str(),
               static_cast<unsigned long long>(allocations));
   EXPECT_EQ(allocations, 0u);
-  EXPECT_GT(s.cycles, 1000u);
-  EXPECT_GT(s.fresh_cycles, 300u);
-  EXPECT_GT(s.stale_cycles, 300u);
+  SEMSAFE_EXPECT_PACED(EXPECT_GT(s.cycles, 1000u));
+  SEMSAFE_EXPECT_PACED(EXPECT_GT(s.fresh_cycles, 300u));
+  SEMSAFE_EXPECT_PACED(EXPECT_GT(s.stale_cycles, 300u));
   EXPECT_EQ(s.scenes_rejected, 1u);
   EXPECT_EQ(s.scenes_received, 12u);
   EXPECT_EQ(s.commands_received, 1u);
@@ -198,8 +199,8 @@ TEST(DdsControl, DroppedLinkBringsTheOtherArmToRestAndTheLoopResumes) {
   const double down_cycles = static_cast<double>(s.link_down_cycles);
   std::printf("[control in-process] link down %.3f s by the test's clock: %.0f link-down cycles (%.3f s at 500 Hz)\n", down_s, down_cycles,
               down_cycles / 500.0);
-  EXPECT_GE(down_cycles, 0.9 * 500.0 * down_s);
-  EXPECT_LE(down_cycles, 500.0 * (down_s + 0.25));
+  SEMSAFE_EXPECT_PACED(EXPECT_GE(down_cycles, 0.9 * 500.0 * down_s));
+  SEMSAFE_EXPECT_PACED(EXPECT_LE(down_cycles, 500.0 * (down_s + 0.25)));
   ASSERT_EQ(s.reconnects.size(), 2u);
   EXPECT_EQ(s.reconnects[0], 0u);
   EXPECT_EQ(s.reconnects[1], 1u);

@@ -17,6 +17,7 @@
 #include <regex>
 
 #include "node_harness.hpp"
+#include "pacing.hpp"
 #include "wakeup_peer.hpp"
 
 using namespace semsafe;
@@ -97,7 +98,7 @@ TEST_P(DdsEndToEnd, Table4EpisodeOverRtdeAndDdsWithFaults) {
   ASSERT_TRUE(obs.wait_for([&] { return obs.status().seen && !obs.status().stale && obs.status().scene_sequence > 0; }, 20.0))
       << "no fresh scene at the control node\n" << control.err() << semantic.err();
   ASSERT_EQ(obs.status().connected.size(), 2u);
-  EXPECT_TRUE(obs.status().connected[0] && obs.status().connected[1]);
+  SEMSAFE_EXPECT_PACED(EXPECT_TRUE(obs.status().connected[0] && obs.status().connected[1]));  // no watchdog drop
   const std::uint64_t c0 = obs.status().cycle;
 
   // the episode runs (5 s: the cup reaches the laptop's not_above boundary) ...
@@ -112,8 +113,8 @@ TEST_P(DdsEndToEnd, Table4EpisodeOverRtdeAndDdsWithFaults) {
   const std::uint64_t c1 = obs.status().cycle;
   ASSERT_TRUE(obs.wait_for([&] { return obs.status().cycle > c1 + 500; }, 5.0));
   EXPECT_FALSE(obs.status().stale);
-  EXPECT_TRUE(obs.status().connected[0] && obs.status().connected[1]);
-  EXPECT_EQ(obs.status().reconnects[0] + obs.status().reconnects[1], 0u);  // the control node's RTDE links were not disturbed
+  SEMSAFE_EXPECT_PACED(EXPECT_TRUE(obs.status().connected[0] && obs.status().connected[1]));  // no watchdog drop
+  SEMSAFE_EXPECT_PACED(EXPECT_EQ(obs.status().reconnects[0] + obs.status().reconnects[1], 0u));  // the control node's RTDE links were not disturbed
 
   // semantic node killed → conservative mode; restarted → recovery
   semantic.stop(SIGKILL);
@@ -152,7 +153,7 @@ TEST_P(DdsEndToEnd, Table4EpisodeOverRtdeAndDdsWithFaults) {
       << "no reconnect\n" << control.err();
   const std::uint64_t c2 = obs.status().cycle;
   ASSERT_TRUE(obs.wait_for([&] { return obs.status().cycle > c2 + 750; }, 5.0));
-  EXPECT_TRUE(obs.status().connected[0] && obs.status().connected[1]);
+  SEMSAFE_EXPECT_PACED(EXPECT_TRUE(obs.status().connected[0] && obs.status().connected[1]));  // no watchdog drop
 
   // every process stopped
   EXPECT_EQ(semantic.stop(SIGTERM), 0);
@@ -170,17 +171,17 @@ TEST_P(DdsEndToEnd, Table4EpisodeOverRtdeAndDdsWithFaults) {
               o5.substr(o5.find("stopped")).c_str(), o10.substr(o10.find("stopped")).c_str());
 
   // 500 Hz held
-  EXPECT_GT(s["cycles"].get<double>(), 4500);
-  EXPECT_NEAR(s["period_mean_us"].get<double>(), 2000.0, 40.0);  // within 2 % (a stall is not caught up: it lengthens the mean)
+  SEMSAFE_EXPECT_PACED(EXPECT_GT(s["cycles"].get<double>(), 4500));
+  SEMSAFE_EXPECT_PACED(EXPECT_NEAR(s["period_mean_us"].get<double>(), 2000.0, 40.0));  // within 2 % (a stall is not caught up: it lengthens the mean)
   semsafe::testing::expect_deadline_misses_within(s, peer, "e2e");
   // zero Sem-CBF violations
   EXPECT_EQ(s["sem_violation_cycles"].get<int>(), 0);
-  EXPECT_GT(s["fresh_cycles"].get<int>(), 2000);
-  EXPECT_GT(obs.judged(), 300u);
+  SEMSAFE_EXPECT_PACED(EXPECT_GT(s["fresh_cycles"].get<int>(), 2000));
+  SEMSAFE_EXPECT_PACED(EXPECT_GT(obs.judged(), 300u));
   EXPECT_EQ(obs.violations(), 0u);
   // ... and the rule was binding, not vacuous: the cup came within 1 cm of the prism
-  EXPECT_LT(s["h_sem_min_fresh"].get<double>(), 0.01);
-  EXPECT_LT(obs.h_sem_min(), 0.01);
+  SEMSAFE_EXPECT_PACED(EXPECT_LT(s["h_sem_min_fresh"].get<double>(), 0.01));
+  SEMSAFE_EXPECT_PACED(EXPECT_LT(obs.h_sem_min(), 0.01));
   // faults: counted and handled
   EXPECT_GE(s["scenes_rejected"].get<int>(), 1);
   EXPECT_GE(s["commands_rejected"].get<int>(), 1);
@@ -189,7 +190,7 @@ TEST_P(DdsEndToEnd, Table4EpisodeOverRtdeAndDdsWithFaults) {
   EXPECT_GT(s["link_down_cycles"].get<int>(), 0);
   EXPECT_GE(s["reconnects"][1].get<int>(), 2);
   EXPECT_GE(s["safe_stops"].get<int>(), 2);
-  EXPECT_EQ(s["reconnects"][0].get<int>(), 0);
+  SEMSAFE_EXPECT_PACED(EXPECT_EQ(s["reconnects"][0].get<int>(), 0));
   EXPECT_EQ(s["invalid_steps"].get<int>(), 0);
   EXPECT_GE(ursim_counter(o5, "rejected") + ursim_counter(o5, "framing errors"), 2u) << o5;
   std::printf("[e2e] UR5e max |qd| 0.5-0.8 s after the UR10e link dropped: %.2e rad/s (%llu joint states)\n", ur5e_speed_while_stopped,
@@ -198,7 +199,7 @@ TEST_P(DdsEndToEnd, Table4EpisodeOverRtdeAndDdsWithFaults) {
   EXPECT_LT(ur5e_speed_while_stopped, 1e-2);
   // the task ran: the cup moved towards the target and stopped short of the laptop's prism
   const Vec3 target(0.6, 0.3, 0.3);
-  EXPECT_GT((obs.first_tcp0() - target).norm() - (obs.last_tcp0() - target).norm(), 0.05);
+  SEMSAFE_EXPECT_PACED(EXPECT_GT((obs.first_tcp0() - target).norm() - (obs.last_tcp0() - target).norm(), 0.05));
 }
 
 INSTANTIATE_TEST_SUITE_P(Levels, DdsEndToEnd, ::testing::Values(std::string("velocity"), std::string("torque")),

@@ -9,6 +9,7 @@
 #include <fstream>
 
 #include "node_harness.hpp"
+#include "pacing.hpp"
 
 using semsafe::testing::Process;
 
@@ -95,9 +96,9 @@ TEST(DdsNetns, NodesInTwoNamespacesOverVeth) {
   EXPECT_GE(s["scenes_received"].get<int>(), 15);
   EXPECT_EQ(s["scenes_rejected"].get<int>(), 0);
   EXPECT_GE(s["commands_received"].get<int>(), 1);
-  EXPECT_GT(s["fresh_cycles"].get<int>(), 1500);
+  SEMSAFE_EXPECT_PACED(EXPECT_GT(s["fresh_cycles"].get<int>(), 1500));
   EXPECT_EQ(s["sem_violation_cycles"].get<int>(), 0);
-  EXPECT_NEAR(s["period_mean_us"].get<double>(), 2000.0, 40.0);  // within 2 % (a stall is not caught up: it lengthens the mean)
+  SEMSAFE_EXPECT_PACED(EXPECT_NEAR(s["period_mean_us"].get<double>(), 2000.0, 40.0));  // within 2 % (a stall is not caught up: it lengthens the mean)
 }
 
 }  // namespace

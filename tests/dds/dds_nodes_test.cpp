@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include "node_harness.hpp"
+#include "pacing.hpp"
 #include "wakeup_peer.hpp"
 
 using namespace semsafe;
@@ -74,8 +75,8 @@ TEST(DdsNodes, SemanticToControlOnLoopbackWithFaults) {
               static_cast<unsigned long long>(obs.violations()), obs.last_tcp0().x(), obs.last_tcp0().y(), obs.last_tcp0().z());
 
   // 500 Hz held: mean period within 2 % of 2 ms, at most 1 % of the cycles late by more than a period
-  EXPECT_GT(s["cycles"].get<double>(), 2000);
-  EXPECT_NEAR(s["period_mean_us"].get<double>(), 2000.0, 40.0);  // within 2 % (a stall is not caught up: it lengthens the mean)
+  SEMSAFE_EXPECT_PACED(EXPECT_GT(s["cycles"].get<double>(), 2000));
+  SEMSAFE_EXPECT_PACED(EXPECT_NEAR(s["period_mean_us"].get<double>(), 2000.0, 40.0));  // within 2 % (a stall is not caught up: it lengthens the mean)
   semsafe::testing::expect_deadline_misses_within(s, peer, "two-process");
   // faults counted, never applied
   EXPECT_GE(s["scenes_rejected"].get<int>(), 1);
@@ -85,16 +86,16 @@ TEST(DdsNodes, SemanticToControlOnLoopbackWithFaults) {
   EXPECT_GE(s["liveliness_lost"].get<int>() + s["deadline_missed_events"].get<int>(), 1);
   // zero Sem-CBF violations: by the node's filter on fresh-scene cycles and by the independent judge
   EXPECT_EQ(s["sem_violation_cycles"].get<int>(), 0);
-  EXPECT_GT(obs.judged(), 200u);
+  SEMSAFE_EXPECT_PACED(EXPECT_GT(obs.judged(), 200u));
   EXPECT_EQ(obs.violations(), 0u);
-  EXPECT_LT(obs.h_sem_min(), 0.01);  // the rule was binding: the cup came within 1 cm of the prism
-  EXPECT_LT(s["h_sem_min_fresh"].get<double>(), 0.01);
+  SEMSAFE_EXPECT_PACED(EXPECT_LT(obs.h_sem_min(), 0.01));  // the rule was binding: the cup came within 1 cm of the prism
+  SEMSAFE_EXPECT_PACED(EXPECT_LT(s["h_sem_min_fresh"].get<double>(), 0.01));
   // and the task ran: the UR5e carried the cup from its start towards the target above the laptop
   // (it stops at the not_above boundary, so it gets closer but not there)
   const Vec3 target(0.6, 0.3, 0.3);
   const double progress = (obs.first_tcp0() - target).norm() - (obs.last_tcp0() - target).norm();
   std::printf("[two-process] UR5e TCP progress towards the target %.3f m, remaining %.3f m\n", progress, (obs.last_tcp0() - target).norm());
-  EXPECT_GT(progress, 0.05);
+  SEMSAFE_EXPECT_PACED(EXPECT_GT(progress, 0.05));
   EXPECT_GT((obs.last_tcp0() - target).norm(), 0.05);
 }
 

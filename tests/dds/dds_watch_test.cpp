@@ -19,6 +19,7 @@
 #include <regex>
 
 #include "node_harness.hpp"
+#include "pacing.hpp"
 
 using namespace semsafe;
 using semsafe::testing::Observer;
@@ -323,8 +324,8 @@ TEST(DdsWatch, PerceptionStreamToSemanticToControlNode) {
   const std::uint64_t rx = obs.status().scenes_received - rx0;
   std::printf("[chain] %llu scenes received by the control node in 4 s, scene sequence %llu → %llu\n", static_cast<unsigned long long>(rx),
               static_cast<unsigned long long>(seq0), static_cast<unsigned long long>(obs.status().scene_sequence));
-  EXPECT_EQ(stale_seen, 0);
-  EXPECT_GE(rx, 12u);  // 5 Hz + a reload per perceived frame
+  SEMSAFE_EXPECT_PACED(EXPECT_EQ(stale_seen, 0));
+  SEMSAFE_EXPECT_PACED(EXPECT_GE(rx, 12u));  // 5 Hz + a reload per perceived frame
   EXPECT_GT(obs.status().scene_sequence, seq0);
   EXPECT_EQ(obs.status().scenes_rejected, 0u);
 
@@ -335,14 +336,14 @@ TEST(DdsWatch, PerceptionStreamToSemanticToControlNode) {
   ASSERT_TRUE(obs.wait_for([&] { return obs.status().stale; }, 8.0)) << "control node not stale after perception died\n" << semantic.err();
   const double to_stale = since(killed);
   std::printf("[chain] perception killed → control node stale after %.2f s (file max age 3 s + scene max age 0.5 s)\n", to_stale);
-  EXPECT_GT(to_stale, 0.5);
+  SEMSAFE_EXPECT_PACED(EXPECT_GT(to_stale, 0.5));
 
   EXPECT_EQ(semantic.stop(SIGTERM), 0);
   EXPECT_EQ(control.stop(SIGTERM), 0);
   const nlohmann::json s = semsafe::testing::parse_summary(semantic);
   ASSERT_TRUE(s.is_object()) << semantic.out() << semantic.err();
   std::printf("[chain] semantic node %s\n", s.dump().c_str());
-  EXPECT_GE(s["scene_reloads"].get<int>(), 8);
+  SEMSAFE_EXPECT_PACED(EXPECT_GE(s["scene_reloads"].get<int>(), 8));
   EXPECT_GT(s["stale_periods"].get<int>(), 0);
 }
 

@@ -21,6 +21,8 @@
 #include <thread>
 #include <vector>
 
+#include "pacing.hpp"
+
 namespace semsafe::testing {
 
 class WakeupPeer {
@@ -118,8 +120,8 @@ inline void expect_deadline_misses_within(const nlohmann::json& s, const WakeupP
                wakeup = s["deadline_misses_wakeup"].get<double>();
   std::printf("[%s] deadline misses %.0f (own cycle %.0f, late wake-ups %.0f); %s\n", tag, total, own, wakeup, peer.describe().c_str());
   EXPECT_EQ(total, own + wakeup);
-  EXPECT_LE(own, allowed);
-  EXPECT_LE(wakeup, allowed + 2.0 * static_cast<double>(peer.misses())) << peer.describe();
+  SEMSAFE_EXPECT_PACED(EXPECT_LE(own, allowed));
+  SEMSAFE_EXPECT_PACED(EXPECT_LE(wakeup, allowed + 2.0 * static_cast<double>(peer.misses())) << peer.describe());
 }
 
 }  // namespace semsafe::testing
