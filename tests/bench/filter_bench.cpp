@@ -207,9 +207,50 @@ void fixed_memory_work(benchmark::State& st) {
   });
 }
 
+// The machine's interruptions, measured directly: a loop that only reads steady_clock, where any
+// gap between two consecutive reads beyond 2 µs is time the core spent elsewhere (timer ticks,
+// interrupts, hypervisor exits, preemption). One iteration = 10 ms of reading. Counters: gaps per
+// second by length, the share of the core's time lost, the longest gap. Run it beside the filter
+// steps (same core, same policy) to read their tails: a step of length T is hit by a gap with
+// probability ≈ rate × T.
+void interruptions(benchmark::State& st) {
+  using Clock = std::chrono::steady_clock;
+  double lost_us = 0, max_gap_us = 0, total_s = 0;
+  long over2 = 0, over10 = 0, over20 = 0, over40 = 0;
+  for (auto _ : st) {
+    const auto t0 = Clock::now();
+    auto prev = t0;
+    for (;;) {
+      const auto t = Clock::now();
+      const double gap = std::chrono::duration<double, std::micro>(t - prev).count();
+      prev = t;
+      if (gap > 2.0) {
+        lost_us += gap;
+        max_gap_us = std::max(max_gap_us, gap);
+        ++over2;
+        over10 += gap > 10.0;
+        over20 += gap > 20.0;
+        over40 += gap > 40.0;
+      }
+      if (t - t0 >= std::chrono::milliseconds(10)) break;
+    }
+    const double s = std::chrono::duration<double>(prev - t0).count();
+    total_s += s;
+    st.SetIterationTime(s);
+  }
+  const double secs = std::max(total_s, 1e-9);
+  st.counters["gaps_over_2us_per_s"] = static_cast<double>(over2) / secs;
+  st.counters["gaps_over_10us_per_s"] = static_cast<double>(over10) / secs;
+  st.counters["gaps_over_20us_per_s"] = static_cast<double>(over20) / secs;
+  st.counters["gaps_over_40us_per_s"] = static_cast<double>(over40) / secs;
+  st.counters["time_lost_pct"] = 100.0 * lost_us * 1e-6 / secs;
+  st.counters["max_gap_us"] = max_gap_us;
+}
+
 // the peers, at about the filter steps' medians (velocity, torque)
 BENCHMARK(fixed_work)->Name("machine/fixed_work/us")->Arg(15)->Arg(37)->UseManualTime()->Unit(benchmark::kMicrosecond);
 BENCHMARK(fixed_memory_work)->Name("machine/fixed_memory_work/us")->Arg(15)->Arg(37)->UseManualTime()->Unit(benchmark::kMicrosecond);
+BENCHMARK(interruptions)->Name("machine/interruptions")->UseManualTime()->Unit(benchmark::kMillisecond);
 
 // The run's scheduling facts, into the JSON context. Under SCHED_FIFO a benchmark that never sleeps
 // is throttled by the kernel's real-time bandwidth limit (kernel.sched_rt_runtime_us, 950000 of
