@@ -40,7 +40,7 @@
 # thresholds) are printed as "[pace] not asserted" instead of checked (tests/support/pacing.hpp,
 # tests/conformance/CMakeLists.txt); every safety invariant and every rejection is still asserted,
 # and the Release suite asserts the pace on every CI run. Measured (full scope, 2026-12-18): build
-# 1309 s, ctest 44 entries in 1040 s, bindings ≈ 80 s.
+# 1309 s, ctest 44 entries in 1040 s, bindings stage 60 s.
 # LeakSanitizer suppressions: tests/capi/lsan.supp (libgfortran's start-up strdup, urdfdom's
 # parseURDF leak of a rejected document — both inside Debian libraries).
 set -euo pipefail

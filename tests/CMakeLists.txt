@@ -6,18 +6,26 @@ find_package(GTest REQUIRED)
 find_package(benchmark QUIET)
 find_package(orocos_kdl QUIET)
 
+# An ASan (+ UBSan) build of the tests (scripts/ci-sanitize.sh): the folders below read this one flag.
+if(CMAKE_CXX_FLAGS MATCHES "sanitize=address")
+  set(SEMSAFE_SANITIZED_TESTS ON)
+else()
+  set(SEMSAFE_SANITIZED_TESTS OFF)
+endif()
+
 # The allocation counter: a malloc/operator-new interposer normally; under AddressSanitizer (which
 # owns malloc and operator new) the same interface counts through the sanitizer's allocation hooks
 # (support/alloc_counter_sanitizer.cpp), so every zero-allocation test also runs in the ASan build.
-if(CMAKE_CXX_FLAGS MATCHES "sanitize=address")
+if(SEMSAFE_SANITIZED_TESTS)
   set(SEMSAFE_ALLOC_COUNTER_SOURCE ${CMAKE_CURRENT_SOURCE_DIR}/support/alloc_counter_sanitizer.cpp)
 else()
   set(SEMSAFE_ALLOC_COUNTER_SOURCE ${CMAKE_CURRENT_SOURCE_DIR}/support/alloc_counter.cpp)
 endif()
 add_library(semsafe_test_support STATIC ${SEMSAFE_ALLOC_COUNTER_SOURCE} support/test_paths.cpp)
-if(CMAKE_CXX_FLAGS MATCHES "sanitize=address")
+if(SEMSAFE_SANITIZED_TESTS)
   # statistical tests (hundreds of closed-loop episodes) run a tenth of their episodes under the
-  # sanitizers, which check memory and UB, not statistics (ASan+UBSan run them ~15× slower)
+  # sanitizers, which check memory and UB, not statistics (ASan+UBSan run them ~15× slower);
+  # real-time-pace expectations are reported, not asserted (support/pacing.hpp)
   target_compile_definitions(semsafe_test_support PUBLIC SEMSAFE_SANITIZER_BUILD=1)
 endif()
 target_include_directories(semsafe_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/support)

@@ -18,24 +18,24 @@ set(_out ${CMAKE_CURRENT_BINARY_DIR})
 # this entry allows step-caused misses on up to 0.25 % of the 20 000 cycles (50) — an overrun on
 # every 250th step, as --inject-overrun-us injects it, would be 80 and fail; the injected-overrun
 # test below proves that real overruns are counted. The full run (README) certifies the defaults.
-set(_quick_thresholds "--threshold;compute_p99_9_us=off;--threshold;compute_cpu_p99_9_us=1000;--threshold;deadline_misses_step=50")
-set(_quick_zero "step_allocations;step_page_faults")
-if(CMAKE_CXX_FLAGS MATCHES "sanitize=address")
+if(NOT SEMSAFE_SANITIZED_TESTS)
+  set(_quick_thresholds "--threshold;compute_cpu_p99_9_us=1000;--threshold;deadline_misses_step=50")
+  set(_quick_zero "step_allocations;step_page_faults")
+  set(_inject_seconds 3)
+else()
   # Under ASan + UBSan a step takes ≈ 3 ms of CPU (measured: p99.9 3056 µs), longer than its 1 ms
   # budget, and the sanitizer runtime's own lazily mapped shadow and fake stacks fault pages inside
   # the step (188 in 40 s). Those three thresholds describe the Release build (asserted there on
   # every CI run); here the certificate gates on what the sanitizer build can show: zero heap
   # allocations in the step (counted through the sanitizer's hooks) and zero violations of every
   # category in the RT loop and in Table 4.
-  set(_quick_thresholds "--threshold;compute_p99_9_us=off;--threshold;compute_cpu_p99_9_us=off;--threshold;deadline_misses_step=off;--threshold;step_page_faults=off")
+  set(_quick_thresholds "--threshold;compute_cpu_p99_9_us=off;--threshold;deadline_misses_step=off;--threshold;step_page_faults=off")
   set(_quick_zero "step_allocations")
   set(_inject_seconds 6)  # the loop runs ≈ 160 cycles/s there: ≥ 500 measured cycles
-else()
-  set(_inject_seconds 3)
 endif()
 add_test(NAME conformance_quick COMMAND ${CMAKE_COMMAND}
   -DTOOL=${_tool} -DOUT=${_out}/quick -DEXPECT=pass -DPLOTS=ON
-  "-DARGS=--quick;--duration;40;--table4-seconds;4;${_quick_thresholds}"
+  "-DARGS=--quick;--duration;40;--table4-seconds;4;--threshold;compute_p99_9_us=off;${_quick_thresholds}"
   "-DEXPECT_ZERO=${_quick_zero}"
   -P ${_check})
 
