@@ -9,7 +9,7 @@
 //   rows 0–2 map q̇ to the linear velocity of a point [m/s] and rows 3–5 to the angular velocity of
 //   its link [rad/s], both in world coordinates.
 // - Wrenches are (force [N], moment [N·m]) in world coordinates, moment about the point they act at.
-// - Equation numbers refer to the source paper (see ../shared/SPEC.md).
+// - Equation numbers refer to the source paper (see docs/formulation.md).
 #include <Eigen/Core>
 
 #include "semsafe/model.hpp"
@@ -98,7 +98,7 @@ bool cholesky(Data& data) noexcept;
 void mass_solve(const Data& data, Eigen::Ref<Eigen::MatrixXd> x) noexcept;
 
 // Operational-space terms of a 6×n task Jacobian J (usually data.J), after crba + cholesky:
-// Λ = (J M⁻¹ Jᵀ + λ² I)⁻¹, J̄ = M⁻¹ Jᵀ Λ, N = I − J̄ J (SPEC §3 errata of Algorithm 2). Damping:
+// Λ = (J M⁻¹ Jᵀ + λ² I)⁻¹, J̄ = M⁻¹ Jᵀ Λ, N = I − J̄ J (docs/formulation.md, errata). Damping:
 // λ² = 0 while the smallest eigenvalue μ_min of J M⁻¹ Jᵀ is ≥ eps, and λ² = (1 − (μ_min/eps)²) ·
 // lambda2_max below it (a variable damped inverse that is continuous in q), so Λ stays bounded near
 // singularities. Units of eps and lambda2_max are those of J M⁻¹ Jᵀ (1/kg for the linear block).

@@ -189,7 +189,7 @@ enum class QueryStatus : std::uint8_t {
   kOk = 0,        // exact to rounding (closed forms, exact SAT) or GJK converged to 1e-13 relative
   kApproximate,   // hull–hull penetration on the MPR path (depth ≥ true depth: conservative), or a
                   // hull–hull witness pair not verified on both surfaces, or GJK hit its iteration
-                  // cap (128; never seen in tests — the distance may then over-estimate)
+                  // cap (128; the distance may then over-estimate)
   kNotFinite,     // an input was NaN/Inf; distance = NaN
   kInvalidShape,  // empty polytope, negative radius/extent, or a pair that has no distance
                   // (plane–plane); distance = NaN

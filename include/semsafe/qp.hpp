@@ -1,5 +1,5 @@
 #pragma once
-// Quadratic programs for the safety filter (SPEC §3, §11; issue 3).
+// Quadratic programs for the safety filter (docs/formulation.md; targets: docs/realtime.md).
 //
 //   minimise    ½ xᵀ P x + qᵀ x                      x ∈ Rⁿ
 //   subject to  l ≤ A x ≤ u                          A ∈ R^{m×n}, two-sided rows

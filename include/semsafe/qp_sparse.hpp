@@ -1,6 +1,6 @@
 #pragma once
-// Sparse QP path for many arms and thousands of rows (SPEC §11 "a sparse path where dense stops
-// paying"): an operator-splitting (ADMM) solver following the published OSQP algorithm
+// Sparse QP path for many arms and thousands of rows (docs/realtime.md: where the dense path
+// stops paying): an operator-splitting (ADMM) solver following the published OSQP algorithm
 // (Stellato et al., Math. Prog. Comp. 2020), written for semsafe, over SuiteSparse LDL + AMD.
 //
 // Same problem, sign conventions, Result and Status as include/semsafe/qp.hpp:

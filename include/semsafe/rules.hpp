@@ -3,7 +3,7 @@
 // limits with a reduced mode, rule sources with provenance, merging by strictness, and the
 // built-in common-sense rule base.
 //
-// Rule types (SPEC §4), each between a SUBJECT and (except keep_upright) a scene OBJECT:
+// Rule types (docs/constraints.md), between a SUBJECT and (except keep_upright) a scene OBJECT:
 //   keep_out(object, margin_m)          signed distance(subject, object) ≥ margin_m
 //   not_above(object, margin_m)         the subject stays out of the vertical prism over the
 //                                       object's footprint (its xy projection) inflated by margin_m

@@ -3,7 +3,7 @@
 // plain form) and the lock-free hand-over from the ≈5 Hz semantic side to the 500 Hz control side.
 //
 // Hand-over design: TRIPLE BUFFERING with one atomic index word (single writer, single reader;
-// the synchronisation itself is TripleBuffer in triple_buffer.hpp).
+// the synchronisation itself is TripleBuffer in util/triple_buffer.hpp).
 //   Three CompiledScene slots are preallocated at construction. The writer fills its private
 //   "back" slot, then publishes it by one atomic exchange with the shared "middle" index (tagged
 //   with a fresh bit) and takes the old middle as its next back slot. The reader, in acquire(),
@@ -30,7 +30,7 @@
 #include "semsafe/geometry.hpp"
 #include "semsafe/rules.hpp"
 #include "semsafe/scene.hpp"
-#include "semsafe/triple_buffer.hpp"
+#include "semsafe/util/triple_buffer.hpp"
 
 namespace semsafe::semantics {
 

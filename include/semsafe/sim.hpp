@@ -55,6 +55,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "semsafe/joint_layout.hpp"
 #include "semsafe/dynamics.hpp"
 #include "semsafe/model.hpp"
 
@@ -130,6 +131,8 @@ class CellSimulator {
 
   // --- sizes and models ---
   int arm_count() const noexcept { return static_cast<int>(arms_.size()); }
+  // The stacked joint vector of all arms (offsets, dofs, limits), as the filter and the C ABI use it.
+  const JointLayout& layout() const noexcept { return layout_; }
   // Precondition for the following accessors: 0 ≤ arm < arm_count() (unchecked, like operator[]).
   int dof(int arm) const noexcept { return arms_[static_cast<std::size_t>(arm)].model.dof(); }
   const Model& model(int arm) const noexcept { return arms_[static_cast<std::size_t>(arm)].model; }
@@ -142,6 +145,13 @@ class CellSimulator {
   Status set_state(int arm, const Eigen::Ref<const Eigen::VectorXd>& q,
                    const Eigen::Ref<const Eigen::VectorXd>& qd) noexcept;
   // Sets the simulated time [s] (e.g. back to 0 for a new episode); must be finite.
+  // The stacked state of every arm (layout() order): all arms are checked before any is changed.
+  Status set_state(const Eigen::Ref<const Eigen::VectorXd>& q, const Eigen::Ref<const Eigen::VectorXd>& qd) noexcept;
+  // Writes the stacked state (sizes layout().dof(); either may be empty to skip it).
+  void get_state(Eigen::Ref<Eigen::VectorXd> q, Eigen::Ref<Eigen::VectorXd> qd) const noexcept;
+  // Each arm's part of the stacked `u` as the command of the arm's actuation mode (torque [N·m],
+  // velocity [rad/s] or position [rad]). Returns the first arm's failure (the others still applied).
+  Status set_command(const Eigen::Ref<const Eigen::VectorXd>& u) noexcept;
   Status set_time(double t) noexcept;
 
   // --- configuration (noexcept, allocation-free) ---
@@ -257,6 +267,7 @@ class CellSimulator {
 
   SimSettings settings_;
   std::vector<Arm> arms_;
+  JointLayout layout_;
   double time_ = 0.0;
   std::uint64_t substeps_ = 0;
 };

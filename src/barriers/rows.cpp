@@ -1,6 +1,6 @@
 #include <limits>
 
-#include "semsafe/barrier.hpp"
+#include "semsafe/barriers/rows.hpp"
 
 namespace semsafe {
 

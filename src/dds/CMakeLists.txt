@@ -1,4 +1,4 @@
-# Cyclone DDS transport (SPEC §6): IDL types, conversions, the semantic and control nodes.
+# Cyclone DDS transport (docs/evaluation.md): IDL types, conversions, semantic and control nodes.
 # Built only with SEMSAFE_WITH_DDS (default ON when find_package(CycloneDDS) succeeds; Debian
 # cyclonedds-dev, idlc from cyclonedds-tools).
 if(NOT SEMSAFE_WITH_DDS)

@@ -19,7 +19,7 @@
 
 #include "semsafe/dds/convert.hpp"
 #include "semsafe/error.hpp"
-#include "semsafe/triple_buffer.hpp"
+#include "semsafe/util/triple_buffer.hpp"
 
 namespace semsafe::dds {
 
@@ -201,13 +201,10 @@ struct ControlNode::Impl {
 
       // read every arm
       bool all_ok = true;
-      int o = 0;
       for (int a = 0; a < narms; ++a) {
         ArmPlant& p = *plants[static_cast<std::size_t>(a)];
-        const int d = p.dof();
-        ok[static_cast<std::size_t>(a)] = p.connected() && p.read(q.segment(o, d), qd.segment(o, d));
+        ok[static_cast<std::size_t>(a)] = p.connected() && p.read(filter.layout().arm(q, a), filter.layout().arm(qd, a));
         all_ok = all_ok && ok[static_cast<std::size_t>(a)];
-        o += d;
       }
 
       if (all_ok) {
@@ -233,12 +230,7 @@ struct ControlNode::Impl {
         step_sum += step_us;
         rt.step_max_us = std::max(rt.step_max_us, step_us);
         step_win = std::max(step_win, step_us);
-        o = 0;
-        for (int a = 0; a < narms; ++a) {
-          const int d = plants[static_cast<std::size_t>(a)]->dof();
-          plants[static_cast<std::size_t>(a)]->write(cmd.segment(o, d));
-          o += d;
-        }
+        for (int a = 0; a < narms; ++a) plants[static_cast<std::size_t>(a)]->write(filter.layout().arm(cmd, a));
         const Diagnostics& dg = filter.diagnostics();
         if (st != StepStatus::kOk) ++rt.invalid_steps;
         ++rt.outcome_counts[static_cast<int>(dg.outcome) & 3];
@@ -280,16 +272,14 @@ struct ControlNode::Impl {
         in_window = 0;
       }
       local.cycle = rt.cycles;
-      o = 0;
       for (int a = 0; a < narms; ++a) {
-        const int d = local.dof[static_cast<std::size_t>(a)];
-        for (int j = 0; j < d; ++j) {
+        const int o = filter.layout().offset(a);
+        for (int j = 0; j < filter.layout().dof(a); ++j) {
           local.q[static_cast<std::size_t>(a)][static_cast<std::size_t>(j)] = q[o + j];
           local.qd[static_cast<std::size_t>(a)][static_cast<std::size_t>(j)] = qd[o + j];
           local.cmd[static_cast<std::size_t>(a)][static_cast<std::size_t>(j)] = cmd[o + j];
         }
         local.connected[static_cast<std::size_t>(a)] = ok[static_cast<std::size_t>(a)];
-        o += d;
       }
       local.period_mean_us = period_count ? period_sum / static_cast<double>(period_count) : 0.0;
       local.period_max_us = rt.period_max_us;

@@ -1,6 +1,6 @@
-// semsafe-control-node: the real-time control node (SPEC §6). Reads every arm (RTDE or the
-// in-process simulator), takes scenes and nominal commands from DDS, runs the safety filter at
-// 500 Hz, writes the commands, publishes joint states and the filter status.
+// semsafe-control-node: the real-time control node (docs/evaluation.md, transport). Reads every
+// arm (RTDE or the in-process simulator), takes scenes and nominal commands from DDS, runs the
+// safety filter at 500 Hz, writes the commands, publishes joint states and the filter status.
 //
 //   semsafe-control-node [--cell models/cells/dual_ur.json] [--level velocity|torque]
 //       [--plant sim | --arm NAME=HOST:PORT ...] [--rate 500] [--scene-max-age 0.5]

@@ -7,7 +7,7 @@ configure_file(${CMAKE_CURRENT_SOURCE_DIR}/control_script.cpp.in
                ${CMAKE_CURRENT_BINARY_DIR}/control_script.cpp @ONLY)
 
 add_library(semsafe_rtde STATIC
-  protocol.cpp client.cpp arm_connection.cpp ursim.cpp
+  protocol.cpp client.cpp arm_connection.cpp ursim.cpp ursim_session.cpp ursim_program.cpp
   ${CMAKE_CURRENT_BINARY_DIR}/control_script.cpp)
 add_library(semsafe::rtde ALIAS semsafe_rtde)
 target_link_libraries(semsafe_rtde PUBLIC semsafe::core)

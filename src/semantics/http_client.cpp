@@ -131,8 +131,7 @@ HttpResponse http_post(const HttpUrl& url, const std::string& body, const std::s
                        const std::string& extra_headers, double timeout_s, std::size_t max_bytes) {
   HttpResponse res;
   const auto deadline = Clock::now() + std::chrono::microseconds(static_cast<long long>(std::max(timeout_s, 0.0) * 1e6));
-  addrinfo hints{};
-  hints.ai_family = AF_UNSPEC;
+  addrinfo hints{};  // value-initialised: ai_family 0 accepts any address family (IPv4 or IPv6)
   hints.ai_socktype = SOCK_STREAM;
   addrinfo* ai = nullptr;
   if (const int rc = ::getaddrinfo(url.host.c_str(), url.port.c_str(), &hints, &ai); rc != 0) {

@@ -1,7 +1,8 @@
 #pragma once
-// semsafe::dds — the control node (SPEC §6): a 500 Hz loop that reads every arm's state from its
-// plant, takes the latest scene (lock-free) and nominal commands, runs the filter, writes the
-// commands, and a DDS thread that feeds it and publishes joint states and the filter status.
+// semsafe::dds — the control node (docs/evaluation.md, transport): a 500 Hz loop that reads every
+// arm's state from its plant, takes the latest scene (lock-free) and nominal commands, runs the
+// filter, writes the commands, and a DDS thread that feeds it and publishes joint states and the
+// filter status.
 //
 // Threads
 //   control (real time)  absolute-deadline loop on CLOCK_MONOTONIC (clock_nanosleep TIMER_ABSTIME);

@@ -20,7 +20,7 @@
 
 #include "semsafe/dds/plant.hpp"
 #include "semsafe/rtde/arm_connection.hpp"
-#include "semsafe/triple_buffer.hpp"
+#include "semsafe/util/triple_buffer.hpp"
 
 namespace semsafe::dds {
 

@@ -1,7 +1,7 @@
 #pragma once
 // semsafe::dds — a thin RAII layer over the Cyclone DDS C API: one participant in an explicitly
-// configured domain, the four semsafe topics with their QoS (SPEC §6), readers, writers and a
-// loaned take.
+// configured domain, the four semsafe topics with their QoS (docs/evaluation.md, transport),
+// readers, writers and a loaned take.
 //
 // Topics and QoS
 //   semsafe_scene        SemanticScene   reliable, keep-last 1, transient-local; deadline D and

@@ -9,6 +9,7 @@
 // Torque level (HOCBF, eqs 17–18): h₂ = ḣ + α₁ h,  ḣ₂ = ḧ + α₁ ḣ ≥ −α₂ h₂, with
 //   ḧ = ∂h/∂q · M⁻¹(Γ − c − g) + (d/dt ∂h/∂q) q̇,  so the row is linear in Γ.
 // Class-K functions are linear, α(h) = γ h, with one γ (or γ₁, γ₂) per category.
+// Equation numbers: docs/formulation.md.
 //
 // Distance barriers use the witness points p_A, p_B and normal n of geometry::distance:
 //   ḣ = nᵀ(v_B(p_B) − v_A(p_A)),   ḧ ≈ nᵀ(a_B(p_B) − a_A(p_A)),  a = J q̈ + J̇q̇.

@@ -111,6 +111,9 @@ CellSimulator::CellSimulator(const std::vector<Model>& models, const SimSettings
     a.ev = ArmEvents{};
     a.pending = 0;
   }
+  std::vector<const Model*> ms;
+  for (const Arm& a : arms_) ms.push_back(&a.model);
+  layout_ = JointLayout(ms);
 }
 
 void CellSimulator::validate_settings() const {
@@ -130,6 +133,39 @@ void CellSimulator::raise(Arm& a, std::uint32_t flags) noexcept {
 }
 
 // --- state and configuration ---------------------------------------------------------------------
+
+Status CellSimulator::set_state(const Eigen::Ref<const Eigen::VectorXd>& q, const Eigen::Ref<const Eigen::VectorXd>& qd) noexcept {
+  if (q.size() != layout_.dof() || qd.size() != layout_.dof()) return Status::kSizeMismatch;
+  if (!q.allFinite() || !qd.allFinite()) return Status::kNotFinite;
+  for (int j = 0; j < layout_.dof(); ++j)
+    if (q[j] < layout_.position_min()[j] || q[j] > layout_.position_max()[j]) return Status::kOutOfRange;
+  for (int a = 0; a < arm_count(); ++a)
+    if (const Status st = set_state(a, layout_.arm(q, a), layout_.arm(qd, a)); st != Status::kOk) return st;
+  return Status::kOk;
+}
+
+void CellSimulator::get_state(Eigen::Ref<Eigen::VectorXd> q, Eigen::Ref<Eigen::VectorXd> qd) const noexcept {
+  for (int a = 0; a < arm_count(); ++a) {
+    if (q.size() == layout_.dof()) layout_.arm(q, a) = arms_[static_cast<std::size_t>(a)].q;
+    if (qd.size() == layout_.dof()) layout_.arm(qd, a) = arms_[static_cast<std::size_t>(a)].qd;
+  }
+}
+
+Status CellSimulator::set_command(const Eigen::Ref<const Eigen::VectorXd>& u) noexcept {
+  if (u.size() != layout_.dof()) return Status::kSizeMismatch;
+  Status first = Status::kOk;
+  for (int a = 0; a < arm_count(); ++a) {
+    const auto ua = layout_.arm(u, a);
+    Status st = Status::kOk;
+    switch (arms_[static_cast<std::size_t>(a)].cfg.mode) {
+      case ActuationMode::kTorque: st = set_torque(a, ua); break;
+      case ActuationMode::kVelocity: st = set_velocity_command(a, ua); break;
+      case ActuationMode::kPosition: st = set_position_command(a, ua); break;
+    }
+    if (first == Status::kOk) first = st;
+  }
+  return first;
+}
 
 Status CellSimulator::set_state(int arm, const Eigen::Ref<const Eigen::VectorXd>& q,
                                 const Eigen::Ref<const Eigen::VectorXd>& qd) noexcept {

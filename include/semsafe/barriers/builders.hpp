@@ -1,0 +1,178 @@
+#pragma once
+// The barrier row builders and the row emitter.
+//
+// Rows are planned once at set-up (a RowPlan: one RowSpec per fixed row, in a fixed order, so that
+// row indices — and with them the QP's warm start — are stable from step to step) and built every
+// step from the BarrierContext into a RowEmitter. The C_sem rows follow the fixed rows; their
+// number changes with the attached scene, within a capacity fixed at set-up.
+//
+// Categories and where they are built:
+//   limits.cpp     C_lim  joint position (torque level, HOCBF) and velocity limits, task-force
+//                         bounds, the manipulability (singularity) barrier
+//   collision.cpp  C_self capsule pairs between and within the arms
+//                  C_env  table, workspace box, static convex obstacles, moving spheres
+//   semantic.cpp   C_sem  the attached scene's rules and UR-style speed/momentum limits
+//   emitter.cpp    the row emitter: h, ḣ and ḧ terms → a · u ≥ b at velocity or torque level
+// A new category gets its own builder file here, a RowKind (fixed rows) or a step-time builder
+// (scene-dependent rows), and a BarrierCategory value.
+//
+// Planning allocates; building is noexcept and allocation-free.
+#include <Eigen/Core>
+#include <array>
+#include <cstdint>
+#include <span>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "semsafe/barriers/context.hpp"
+#include "semsafe/barriers/environment.hpp"
+#include "semsafe/barriers/rows.hpp"
+#include "semsafe/scene_buffer.hpp"
+
+namespace semsafe::barriers {
+
+enum class RowKind : std::uint8_t {
+  kJointPosMin, kJointPosMax, kJointVelMin, kJointVelMax, kTaskForce, kManipulability,  // C_lim
+  kPair,                                                                              // C_self
+  kTable, kWorkspace, kObstacle, kMoving,                                             // C_env
+};
+
+// One fixed row, planned at set-up.
+struct RowSpec {
+  RowKind kind;
+  BarrierCategory category;
+  int arm = -1, joint = -1;      // joint rows; workspace: arm + face in `joint`; end rows: end in `joint`
+  int body_a = -1, body_b = -1;  // pair rows; env rows use body_b and the obstacle index in body_a
+  std::uint32_t name = 0;
+};
+
+// The fixed rows and their names.
+struct RowPlan {
+  std::vector<RowSpec> specs;
+  std::vector<std::string> names;
+  std::uint32_t name(const std::string& text) {
+    names.push_back(text);
+    return static_cast<std::uint32_t>(names.size() - 1);
+  }
+};
+
+// --- planning (set-up) ---------------------------------------------------------------------------
+// C_lim rows of arm `arm` (joint limits at torque level, manipulability, task force).
+void plan_limit_rows(const BarrierContext& ctx, const BarrierParams& p, int arm, RowPlan& plan);
+// Self-collision pairs (indices into ctx.bodies): every pair between arms, and pairs within an
+// arm whose links are at least `within_arm_min_separation` apart along the chain.
+std::vector<std::pair<int, int>> self_pairs(const BarrierContext& ctx, int within_arm_min_separation);
+void plan_self_rows(const BarrierContext& ctx, std::span<const std::pair<int, int>> pairs, RowPlan& plan);
+// C_env rows: table and obstacles per body, then the workspace faces per arm.
+void plan_environment_rows(const BarrierContext& ctx, RowPlan& plan);
+
+// --- the row emitter -------------------------------------------------------------------------------
+// Storage for the rows of one step and the rules that turn barrier terms into rows:
+//   velocity: ∂h/∂q · u ≥ −γ h − ḣ_extra
+//   torque:   ∂h/∂q M⁻¹ Γ ≥ −γ₂(ḣ + γ₁h) − γ₁ḣ − bias + ∂h/∂q M⁻¹ nle − ∂h/∂q q̈_corr
+// A builder writes ∂h/∂q into grad() (which is zero on entry and left zero by emit()), then emits.
+// At torque level the M⁻¹ parts are applied to all emitted rows at the end, run by run
+// (map_torque_rows), with every operand in registers.
+class RowEmitter {
+ public:
+  RowEmitter() = default;
+  // Set-up: capacity for the plan's rows plus `max_semantic_rows` C_sem rows; takes the names.
+  // `params` must outlive the emitter (it is read at every emit).
+  void configure(RowPlan& plan, int max_semantic_rows, int n, FilterLevel level, const BarrierParams* params);
+
+  void begin() noexcept;  // a new step: no rows, grad zero, no C_sem rows
+  Eigen::VectorXd& grad() noexcept { return grad_; }
+  RowSet& rows() noexcept { return rows_; }
+  const RowSet& rows() const noexcept { return rows_; }
+  const std::string& name(int row) const noexcept { return names_[rows_.name_id[static_cast<std::size_t>(row)]]; }
+  FilterLevel level() const noexcept { return level_; }
+  const BarrierParams& params() const noexcept { return *params_; }
+
+  int push(BarrierCategory c, std::uint32_t name, double h, bool zero_row = true) noexcept { return rows_.push(c, name, h, zero_row); }
+  // Writes row r from grad() and the terms (see above), and zeroes grad().
+  void emit(int r, BarrierCategory c, double h, double hdot_extra, double bias, const Eigen::VectorXd& qd) noexcept {
+    const ClassK& k = params_->class_k[static_cast<std::size_t>(c)];
+    double* dst = rows_.A.data() + r;
+    const Eigen::Index ld = rows_.A.outerStride();
+    if (level_ == FilterLevel::kVelocity) {
+      rows_.b[r] = -k.gamma * h - hdot_extra;
+    } else {
+      const double hdot = grad_.dot(qd) + hdot_extra;
+      rows_.b[r] = -k.gamma2 * (hdot + k.gamma1 * h) - k.gamma1 * hdot - bias;
+      to_map_[static_cast<std::size_t>(r)] = 1;
+    }
+    double* g = grad_.data();
+    for (int j = 0; j < n_; ++j, dst += ld) {
+      *dst = g[j];
+      g[j] = 0.0;
+    }
+  }
+  // A new C_sem row named "C_sem <rule><detail>", or −1 when the C_sem capacity is exhausted
+  // (counted in semantic_rows_dropped(): the rule is not enforced, and the diagnostics say so).
+  int push_semantic(double h, const char* rule_name, const char* detail) noexcept;
+  int semantic_rows() const noexcept { return semantic_rows_; }
+  int semantic_rows_dropped() const noexcept { return semantic_rows_dropped_; }
+
+  // Torque level, after every row is built: A ← G M⁻¹ and b += G M⁻¹ nle − G q̈_corr for the
+  // emitted rows, per arm.
+  void map_torque_rows(const BarrierContext& ctx) noexcept;
+
+ private:
+  template <int D>
+  void map_block(const ArmContext& a, int r, int len) noexcept;
+
+  RowSet rows_;
+  std::vector<std::uint8_t> to_map_;  // torque level: row r still holds ∂h/∂q
+  Eigen::VectorXd grad_;
+  std::vector<std::string> names_;   // the plan's names, then max_semantic_rows C_sem slots
+  int first_semantic_name_ = 0;
+  int max_semantic_rows_ = 0;
+  int semantic_rows_ = 0, semantic_rows_dropped_ = 0;
+  int n_ = 0;
+  FilterLevel level_ = FilterLevel::kVelocity;
+  const BarrierParams* params_ = nullptr;
+};
+
+// --- building (per step) ---------------------------------------------------------------------------
+// Every planned row, in plan order, from the context's current update(); `last_command` is the
+// command of the previous step (task-force rows). Returns false when a geometry query failed
+// (non-finite) or the row storage is full.
+bool build_planned_rows(BarrierContext& ctx, std::span<const RowSpec> plan, const Eigen::VectorXd& last_command,
+                        RowEmitter& out) noexcept;
+
+// C_sem rows of an attached scene (after the planned rows).
+class SemanticRowBuilder {
+ public:
+  SemanticRowBuilder() = default;
+  explicit SemanticRowBuilder(const BarrierContext& ctx);  // set-up: per-arm row names
+  // Builds the rows of `scene`; `stale` applies `policy` (extra margins, scaled speeds, reduced
+  // limits). Returns whether some arm ran under its reduced limit set.
+  bool build(const BarrierContext& ctx, const semantics::CompiledScene& scene, bool stale, const semantics::StalePolicy& policy,
+             RowEmitter& out) noexcept;
+
+ private:
+  struct WeightedPoint {
+    int link;
+    Vec3 p;
+    double w;
+  };
+  void distance_row(const BarrierContext& ctx, const geometry::DistanceResult& r, const geometry::DistanceResult* r_eps, int arm,
+                    int link, double radius_b, double margin, const char* rule_name, const char* detail, RowEmitter& out) noexcept;
+  void speed_rows(const BarrierContext& ctx, int arm, std::span<const WeightedPoint> pts, double v_allow, const char* rule_name,
+                  double v_allow_rate, RowEmitter& out) noexcept;
+  bool ur_limit_rows(const BarrierContext& ctx, const semantics::CompiledScene& scene, bool reduced, double speed_scale,
+                     RowEmitter& out) noexcept;
+  void held_table_rows(const BarrierContext& ctx, const semantics::CompiledScene& scene, RowEmitter& out) noexcept;
+  void region_rows(const BarrierContext& ctx, const semantics::CompiledRule& rule, const semantics::CompiledObject* obj, bool held_subject,
+                   double extra_margin, RowEmitter& out) noexcept;
+  void rule_rows(const BarrierContext& ctx, const semantics::CompiledScene& scene, const semantics::CompiledRule& rule,
+                 double extra_margin, double speed_scale, RowEmitter& out) noexcept;
+
+  geometry::ConvexPolytope held_world_;      // scratch: a held object in the world
+  geometry::ConvexPolytope held_world_eps_;  // the same at q + ε q̇
+  std::vector<std::string> held_table_names_;  // per arm: "held_above_table(<arm>.held_object)"
+  std::array<Iso3, semantics::kMaxArms> tcp_pose_{};
+};
+
+}  // namespace semsafe::barriers

@@ -1,0 +1,90 @@
+#pragma once
+// What the barrier rows are built from besides the arms' state: the formulation level, the cell's
+// collision bodies, the static environment (table, workspace box, convex obstacles, moving
+// spheres) and the barrier parameters that may change between steps.
+#include <array>
+#include <limits>
+#include <string>
+#include <vector>
+
+#include "semsafe/barriers/rows.hpp"
+#include "semsafe/geometry.hpp"
+#include "semsafe/model.hpp"
+
+namespace semsafe {
+
+// Velocity level: u = q̇ and first-order rows (eq 15). Torque level: u = Γ and HOCBF rows
+// (eqs 17–18). docs/formulation.md.
+enum class FilterLevel { kVelocity, kTorque };
+
+// A moving obstacle: a sphere with a known constant linear velocity (world frame).
+struct MovingObstacle {
+  geometry::Sphere sphere;
+  Vec3 velocity = Vec3::Zero();  // [m/s]
+  std::string name;
+};
+
+// Static environment of the cell (C_env).
+struct Environment {
+  bool table = true;                 // plane z = cell.table_height; every link but the first keeps above it
+  bool workspace_enabled = false;    // keep every TCP inside the axis-aligned box
+  Vec3 workspace_min = Vec3(-2, -2, -1), workspace_max = Vec3(2, 2, 2);  // [m]
+  std::vector<geometry::ConvexPolytope> obstacles;  // static convex obstacles
+  std::vector<std::string> obstacle_names;
+  std::vector<MovingObstacle> moving;
+};
+
+// One collision body of the cell: a capsule (or sphere) fixed to an arm's link.
+struct CollisionBody {
+  int arm = -1, link = -1;
+  CollisionShape shape;  // in link coordinates
+  std::string name;      // "<robot>/<shape>"
+};
+
+// Barrier parameters: read by the row builders at every step, so they may change between steps.
+// Whether the optional rows exist (manipulability, task force) is decided when the rows are
+// planned (set-up, set_environment): changing those two bounds later moves existing rows only.
+struct BarrierParams {
+  double margin_self_m = 0.02;          // extra clearance for C_self
+  double margin_env_m = 0.02;           // extra clearance for C_env
+  // Class-K gains per category (C_lim, C_self, C_env, C_sem). Torque level, C_self and C_env:
+  // γ₁ = 4, γ₂ = 20, which stop re-targeted arms within the torque limits (src/filter/README.md).
+  std::array<ClassK, kNumBarrierCategories> class_k{{ClassK{}, ClassK{5.0, 4.0, 20.0}, ClassK{5.0, 4.0, 20.0}, ClassK{}}};
+  // Torque level: rows closer than this [m] get the exact drift term (witness sliding, normal
+  // turning) by a directional difference; farther rows, far from active, keep the point term.
+  double exact_drift_distance_m = 0.25;
+  // C_self / C_env pair rows whose bounding spheres are farther apart than this (plus the margin)
+  // use the bounding spheres' distance, a smooth lower bound of the true one (conservative), in
+  // place of the exact query; never below exact_drift_distance_m. 0 = exact everywhere [m].
+  double far_field_distance_m = 0.3;
+  // Torque level: bound on each component of the operational (TCP) force the command produces,
+  // F = J̄ᵀ(Γ − c − g) (Algorithm 2 line 16) [N]; +∞ (at planning) creates no such rows.
+  double task_force_max_N = std::numeric_limits<double>::infinity();
+  // Singularity barrier (C_lim, one row per arm): keeps the Yoshikawa manipulability of each TCP
+  // Jacobian, w = √det(J Jᵀ), at or above this value; 0 (at planning) creates no such rows. For
+  // the UR arms w is of the order of 0.01–0.1 away from singularities (m³ for the 6×6 [v; ω] Jacobian).
+  double manipulability_min = 0.0;
+  // speed_near: outside the rule's radius the allowed speed grows by this rate per metre of
+  // distance, so the bound fades in continuously instead of switching at the radius [1/s].
+  double speed_blend_per_m = 4.0;
+  // C_sem distance rows (keep_out, not_above) act this far inside the rule's boundary [m], so that
+  // the sampled-data and linearisation errors of a sustained push stay on the safe side; h in the
+  // diagnostics is the rule's own value.
+  double semantic_robustness_m = 1e-3;
+  // C_self / C_env rows act this far inside their boundary [m]: a contact held while sliding along
+  // a curved surface leaves the held-command period's curvature error (src/filter/README.md).
+  // h in the diagnostics is the geometric value. Not in the C ABI settings struct (the default
+  // applies there).
+  double geometric_robustness_m = 1e-4;
+  // Torque level: C_sem speed rows (speed_near, TCP/elbow speed and momentum limits) act this
+  // fraction of their bound below it: Γ is held over the period while the Jacobian turns, and the
+  // first-order class-K term settles that drift slightly past the bound (src/filter/README.md).
+  // The velocity level needs no margin (its rows are exact in q̇). h in the diagnostics is the
+  // rule's own value.
+  double semantic_speed_robustness = 0.01;
+  // UR-style reduced mode switch (operator or safety input): when true every arm uses the scene's
+  // reduced limit set.
+  bool reduced_mode = false;
+};
+
+}  // namespace semsafe

@@ -1,0 +1,196 @@
+// C_sem rows: the attached scene's rules (keep_out, not_above, keep_upright, speed_near), the held
+// objects above the table, and the scene's UR-style TCP/elbow speed and momentum limits.
+#include <cmath>
+#include <limits>
+
+#include "terms.hpp"
+
+namespace semsafe::barriers {
+
+namespace sem = semantics;
+using detail::add_point_gradient;
+using detail::point_bias;
+
+SemanticRowBuilder::SemanticRowBuilder(const BarrierContext& ctx) {
+  for (const auto& robot : ctx.cell().robots) held_table_names_.push_back("held_above_table(" + robot.name + ".held_object)");
+}
+
+using detail::arm_count;
+
+// A distance row between a static region (shape A, world) and a point-attached body of arm
+// `arm_index`/`link` (the witness on B), with h = distance − margin. `radius_b` moves the witness
+// from B's surface onto its core (capsule axis); 0 for polytopes. `r_eps` (torque level, may be
+// null): the same query at q + ε q̇, for the exact drift term.
+void SemanticRowBuilder::distance_row(const BarrierContext& ctx, const geometry::DistanceResult& r, const geometry::DistanceResult* r_eps,
+                                      int arm_index, int link, double radius_b, double margin, const char* rule_name, const char* detail,
+                                      RowEmitter& out) noexcept {
+  if (!r.ok()) return;
+  const BarrierParams& s = out.params();
+  const double h = r.distance - margin;
+  const int row = out.push_semantic(h, rule_name, detail);
+  if (row < 0) return;
+  Eigen::VectorXd& grad = out.grad();
+  grad.setZero();
+  const ArmContext& ab = ctx.arms[static_cast<std::size_t>(arm_index)];
+  const Vec3 pb = r.point_b + radius_b * r.normal;
+  add_point_gradient(ab, link, pb, r.normal, 1.0, grad);
+  double bias = 0.0;
+  if (ctx.level() == FilterLevel::kTorque) {
+    bias = point_bias(ab, link, pb, r.normal);
+    if (r_eps && r_eps->ok() && h < s.exact_drift_distance_m && (r_eps->point_a - r.point_a).norm() < 1e-4 &&
+        (r_eps->point_b - r.point_b).norm() < 1e-4) {
+      const Vec3 pbe = r_eps->point_b + radius_b * r_eps->normal;
+      const double hdot_eps = r_eps->normal.dot(point_velocity(*ab.model, *ab.ahead, link, pbe).head<3>());
+      bias = (hdot_eps - grad.dot(*ctx.qd)) / BarrierContext::kDriftEps;
+    }
+  }
+  // the row keeps a small robustness margin inside the rule's boundary; diagnostics report h
+  out.emit(row, BarrierCategory::kSemantic, h - s.semantic_robustness_m, 0.0, bias, *ctx.qd);
+}
+
+// A weighted sum of point velocities s = Σ wᵢ v(pᵢ) (a TCP or elbow speed: one point, w = 1; an
+// arm's momentum: the link CoMs weighted by their masses) bounded per world axis,
+// sign·s_axis ≤ v_allow: rows ∓(∂s/∂q̇) q̇ ≥ −v_allow (velocity level), or the relative-degree-one
+// barrier on h = v_allow ∓ s_axis (torque level). v_allow_rate: d v_allow/dt when the bound itself
+// changes with the motion (speed_near outside its radius), entering the torque-level barrier as
+// ḣ = v̇_allow − sign·ṡ_axis.
+void SemanticRowBuilder::speed_rows(const BarrierContext& ctx, int arm_index, std::span<const WeightedPoint> pts, double v_allow,
+                                    const char* rule_name, double v_allow_rate, RowEmitter& out) noexcept {
+  const BarrierParams& s = out.params();
+  const bool torque = ctx.level() == FilterLevel::kTorque;
+  const ArmContext& a = ctx.arms[static_cast<std::size_t>(arm_index)];
+  Vec3 vel = Vec3::Zero(), acc_bias = Vec3::Zero();
+  for (const WeightedPoint& wp : pts) {
+    vel += wp.w * point_velocity(*a.model, *a.data, wp.link, wp.p).head<3>();
+    if (torque) acc_bias += wp.w * point_bias_acceleration(*a.model, *a.data, wp.link, wp.p).head<3>();
+  }
+  static const char* detail[6] = {" (v_x+)", " (v_x-)", " (v_y+)", " (v_y-)", " (v_z+)", " (v_z-)"};
+  RowSet& rows = out.rows();
+  Eigen::VectorXd& grad = out.grad();
+  for (int k = 0; k < 6; ++k) {
+    const int axis = k / 2;
+    const double sign = k % 2 ? -1.0 : 1.0;  // constrain sign·s_axis ≤ v_allow
+    Vec3 e = Vec3::Zero();
+    e[axis] = sign;
+    const double h = v_allow - sign * vel[axis];
+    const int row = out.push_semantic(h, rule_name, detail[k]);
+    if (row < 0) return;
+    grad.setZero();
+    for (const WeightedPoint& wp : pts) add_point_gradient(a, wp.link, wp.p, e, wp.w, grad);  // grad·q̇ = sign·s_axis
+    const ClassK& ck = s.class_k[static_cast<std::size_t>(BarrierCategory::kSemantic)];
+    if (!torque) {
+      rows.A.row(row) = -grad.transpose();
+      rows.b[row] = -v_allow;
+    } else {
+      // ḣ = −sign·ṡ_axis = −grad M⁻¹(Γ − nle) − sign·(Σ wᵢ J̇q̇ᵢ)_axis ≥ −γ (h − ε v_allow): the row
+      // acts the fraction ε = semantic_speed_robustness of the bound inside it
+      double rhs = -ck.gamma * (h - s.semantic_speed_robustness * v_allow) + sign * acc_bias[axis] - v_allow_rate;
+      const double* g = grad.data() + a.offset;
+      for (int c = 0; c < a.dof; ++c) {
+        double acc = 0.0;
+        for (int kk = 0; kk < a.dof; ++kk) acc += g[kk] * a.Minv(kk, c);
+        rows.A(row, a.offset + c) = -acc;
+        rhs -= acc * a.data->nle[c];
+        rhs += g[c] * a.qdd_corr[c];
+      }
+      rows.b[row] = rhs;
+    }
+  }
+}
+
+// UR-style limits of the scene's SafetyLimits (normal or reduced set, by flag or trigger plane):
+// TCP speed, elbow speed (origin of the forearm link, link 2) and momentum (link CoMs with their
+// masses, tool included, plus a held object's mass at the TCP). Returns whether some arm ran under
+// its reduced set.
+bool SemanticRowBuilder::ur_limit_rows(const BarrierContext& ctx, const sem::CompiledScene& scene, bool reduced, double speed_scale,
+                                       RowEmitter& out) noexcept {
+  const int narms = arm_count(ctx);
+  std::array<Vec3, sem::kMaxArms> tcp_p{};
+  for (int a = 0; a < narms; ++a) tcp_p[static_cast<std::size_t>(a)] = tcp_pose_[static_cast<std::size_t>(a)].translation();
+  const sem::ActiveLimits lim = sem::active_limits(scene.limits, reduced, std::span<const Vec3>(tcp_p.data(), static_cast<std::size_t>(narms)));
+  bool any_reduced = false;
+  for (int a = 0; a < narms; ++a) {
+    const sem::LimitSet& L = lim.arm[static_cast<std::size_t>(a)];
+    any_reduced = any_reduced || lim.reduced[static_cast<std::size_t>(a)];
+    const ArmContext& aw = ctx.arms[static_cast<std::size_t>(a)];
+    const double inv_sqrt3 = 1.0 / std::sqrt(3.0);
+    if (std::isfinite(L.tcp_speed_mps)) {
+      const WeightedPoint wp{aw.tcp_link, tcp_p[static_cast<std::size_t>(a)], 1.0};
+      speed_rows(ctx, a, std::span<const WeightedPoint>(&wp, 1), L.tcp_speed_mps * speed_scale * inv_sqrt3, "tcp_speed_limit", 0.0, out);
+    }
+    if (std::isfinite(L.elbow_speed_mps) && aw.dof > 2) {
+      const WeightedPoint wp{2, aw.data->p[2], 1.0};
+      speed_rows(ctx, a, std::span<const WeightedPoint>(&wp, 1), L.elbow_speed_mps * speed_scale * inv_sqrt3, "elbow_speed_limit", 0.0, out);
+    }
+    if (std::isfinite(L.momentum_kgmps)) {
+      std::array<WeightedPoint, 16> pts{};
+      int np = 0;
+      for (int j = 0; j < aw.dof && np < 15; ++j) pts[static_cast<std::size_t>(np++)] = {j, aw.data->com[static_cast<std::size_t>(j)], aw.model->compiled(j).mass};
+      const int held = scene.held_object[static_cast<std::size_t>(a)];
+      if (held >= 0 && held < scene.num_objects() && scene.objects()[static_cast<std::size_t>(held)].mass_kg > 0.0)
+        pts[static_cast<std::size_t>(np++)] = {aw.tcp_link, tcp_p[static_cast<std::size_t>(a)], scene.objects()[static_cast<std::size_t>(held)].mass_kg};
+      speed_rows(ctx, a, std::span<const WeightedPoint>(pts.data(), static_cast<std::size_t>(np)), L.momentum_kgmps * speed_scale * inv_sqrt3,
+                 "momentum_limit", 0.0, out);
+    }
+  }
+  return any_reduced;
+}
+
+// A held object is part of the arm for the table: its lowest vertices may touch the table but not
+// be pushed into it (the arm's own capsules have C_env table rows; the object it carries would
+// otherwise be driven into the table by a low target). h = z − table + kHeldTableContact: an
+// object is grasped from and placed onto the table, so contact (and the 2 mm by which a modelled
+// object may sit in it) is allowed, not the clearance the arm keeps.
+void SemanticRowBuilder::held_table_rows(const BarrierContext& ctx, const sem::CompiledScene& scene, RowEmitter& out) noexcept {
+  const auto objects = scene.objects();
+  const int narms = arm_count(ctx);
+  const double table = ctx.cell().table_height;
+  const bool torque = ctx.level() == FilterLevel::kTorque;
+  for (int a = 0; a < narms; ++a) {
+    const int held = scene.held_object[static_cast<std::size_t>(a)];
+    if (held < 0 || held >= static_cast<int>(objects.size())) continue;
+    const ArmContext& aw = ctx.arms[static_cast<std::size_t>(a)];
+    const Iso3& T = tcp_pose_[static_cast<std::size_t>(a)];
+    const Iso3& Te = aw.ahead->frame[static_cast<std::size_t>(aw.tcp)];
+    const geometry::ConvexPolytope& shape = objects[static_cast<std::size_t>(held)].shape;
+    held_world_ = shape.transformed(T.linear(), T.translation());
+    if (torque) held_world_eps_ = shape.transformed(Te.linear(), Te.translation());
+    constexpr int kLowest = 4;
+    const std::array<int, kLowest> low = detail::smallest_vertices<kLowest>(held_world_, [](const Vec3& p) { return p.z(); });
+    static const char* detail[kLowest] = {" [lowest vertex 1]", " [lowest vertex 2]", " [lowest vertex 3]", " [lowest vertex 4]"};
+    auto table_query = [&](const Vec3& p) {
+      geometry::DistanceResult r;
+      r.distance = p.z() - table;
+      r.normal = Vec3::UnitZ();
+      r.point_b = p;
+      r.point_a = Vec3(p.x(), p.y(), table);
+      r.status = geometry::QueryStatus::kOk;
+      return r;
+    };
+    for (int c = 0; c < kLowest; ++c) {
+      const int v = low[static_cast<std::size_t>(c)];
+      if (v < 0) continue;
+      const geometry::DistanceResult re = torque ? table_query(held_world_eps_.vertex(v)) : geometry::DistanceResult{};
+      constexpr double kHeldTableContact = 0.002;  // [m]
+      distance_row(ctx, table_query(held_world_.vertex(v)), torque ? &re : nullptr, a, aw.tcp_link, 0.0, -kHeldTableContact,
+                   held_table_names_[static_cast<std::size_t>(a)].c_str(), detail[c], out);
+    }
+  }
+}
+
+bool SemanticRowBuilder::build(const BarrierContext& ctx, const sem::CompiledScene& scene, bool stale, const sem::StalePolicy& policy,
+                               RowEmitter& out) noexcept {
+  const double extra_margin = stale ? policy.extra_margin_m : 0.0;
+  const double speed_scale = stale ? policy.speed_scale : 1.0;
+  const int narms = arm_count(ctx);
+  for (int a = 0; a < narms; ++a) {
+    const ArmContext& aw = ctx.arms[static_cast<std::size_t>(a)];
+    tcp_pose_[static_cast<std::size_t>(a)] = aw.data->frame[static_cast<std::size_t>(aw.tcp)];
+  }
+  const bool reduced = ur_limit_rows(ctx, scene, out.params().reduced_mode || (stale && policy.force_reduced_limits), speed_scale, out);
+  if (ctx.environment().table) held_table_rows(ctx, scene, out);
+  for (const sem::CompiledRule& rule : scene.rules()) rule_rows(ctx, scene, rule, extra_margin, speed_scale, out);
+  return reduced;
+}
+
+}  // namespace semsafe::barriers

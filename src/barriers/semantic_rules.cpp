@@ -1,0 +1,131 @@
+// C_sem rows of one rule: keep_out and not_above (distance rows against a region), keep_upright
+// (tilt of a held object), speed_near (TCP speed near an object).
+#include <cmath>
+#include <limits>
+
+#include "terms.hpp"
+
+namespace semsafe::barriers {
+
+namespace sem = semantics;
+
+void SemanticRowBuilder::rule_rows(const BarrierContext& ctx, const sem::CompiledScene& scene, const sem::CompiledRule& rule,
+                                   double extra_margin, double speed_scale, RowEmitter& out) noexcept {
+  const auto objects = scene.objects();
+  const int arm = rule.subject.arm;
+  if (arm < 0 || arm >= detail::arm_count(ctx)) return;
+  const ArmContext& aw = ctx.arms[static_cast<std::size_t>(arm)];
+  const int tcp_link = aw.tcp_link;
+  const char* rname = rule.name.data();
+  const bool object_ok = rule.object >= 0 && rule.object < static_cast<int>(objects.size());
+  const sem::CompiledObject* obj = object_ok ? &objects[static_cast<std::size_t>(rule.object)] : nullptr;
+  // the held object (subject of kHeldObject rules) in the world
+  const bool held_subject = rule.subject.kind == sem::SubjectKind::kHeldObject && rule.subject_object >= 0 &&
+                            rule.subject_object < static_cast<int>(objects.size());
+  const bool torque = ctx.level() == FilterLevel::kTorque;
+  const Iso3& T = tcp_pose_[static_cast<std::size_t>(arm)];
+  if (held_subject) {
+    const Iso3& T_eps = aw.ahead->frame[static_cast<std::size_t>(aw.tcp)];  // TCP at q + ε q̇ (torque level)
+    const sem::CompiledObject& ho = objects[static_cast<std::size_t>(rule.subject_object)];
+    held_world_ = ho.shape.transformed(T.linear(), T.translation());
+    if (torque) held_world_eps_ = ho.shape.transformed(T_eps.linear(), T_eps.translation());
+  }
+  switch (rule.type) {
+    case sem::RuleType::kKeepOut:
+    case sem::RuleType::kNotAbove: region_rows(ctx, rule, obj, held_subject, extra_margin, out); break;
+    case sem::RuleType::kKeepUpright: {
+      if (!held_subject) break;
+      const sem::CompiledObject& ho = objects[static_cast<std::size_t>(rule.subject_object)];
+      const Vec3 u = T.linear() * ho.up_axis;  // world up axis of the object
+      const Vec3 z = Vec3::UnitZ();
+      const double h = u.dot(z) - std::cos(rule.max_tilt_rad);
+      const int row = out.push_semantic(h, rname, " [tilt]");
+      if (row < 0) break;
+      // ḣ = (ω × u)·z = ω·(u × z), ω = Σ z_k q̇_k over the TCP link's joints
+      const Vec3 w = u.cross(z);
+      Eigen::VectorXd& grad = out.grad();
+      grad.setZero();
+      const Data& d = *aw.data;
+      for (int k = tcp_link; k >= 0; k = aw.model->compiled(k).parent) grad[aw.offset + k] = d.axis[static_cast<std::size_t>(k)].dot(w);
+      double bias = 0.0;
+      if (torque) {
+        const Vec3& om = d.omega[static_cast<std::size_t>(tcp_link)];
+        const Vec3 alpha_b = point_bias_acceleration(*aw.model, d, tcp_link, T.translation()).tail<3>();
+        bias = z.dot(om.cross(om.cross(u))) + alpha_b.dot(w);  // ḧ at q̈ = 0
+      }
+      out.emit(row, BarrierCategory::kSemantic, h, 0.0, bias, *ctx.qd);
+      break;
+    }
+    case sem::RuleType::kSpeedNear: {
+      if (!obj) break;
+      const BarrierParams& s = out.params();
+      const Vec3 p = T.translation();
+      const geometry::DistanceResult r = geometry::distance(obj->shape, geometry::Sphere{p, 0.0});
+      if (!r.ok()) break;
+      const double v = rule.v_max_mps * speed_scale + s.speed_blend_per_m * std::max(0.0, r.distance - rule.radius_m);
+      // outside the radius the bound shrinks as the TCP approaches: v̇ = blend · ṙ, ṙ = n·v_tcp
+      const double v_rate = r.distance > rule.radius_m ? s.speed_blend_per_m * r.normal.dot(point_velocity(*aw.model, *aw.data, tcp_link, p).head<3>())
+                                                       : 0.0;
+      const WeightedPoint wp{tcp_link, p, 1.0};
+      speed_rows(ctx, arm, std::span<const WeightedPoint>(&wp, 1), v / std::sqrt(3.0), rname, v_rate / std::sqrt(3.0), out);
+      break;
+    }
+  }
+}
+
+// keep_out (the object's own shape) and not_above (the vertical prism over its footprint): a
+// distance row per subject body, or for a held subject its hull and its nearest vertices.
+void SemanticRowBuilder::region_rows(const BarrierContext& ctx, const sem::CompiledRule& rule, const sem::CompiledObject* obj,
+                                     bool held_subject, double extra_margin, RowEmitter& out) noexcept {
+  const int arm = rule.subject.arm;
+  const ArmContext& aw = ctx.arms[static_cast<std::size_t>(arm)];
+  const int tcp_link = aw.tcp_link;
+  const char* rname = rule.name.data();
+  const bool torque = ctx.level() == FilterLevel::kTorque;
+  if (!obj || obj->held_by >= 0) return;
+  const bool keep_out = rule.type == sem::RuleType::kKeepOut;
+  const double margin = (keep_out ? rule.margin_m : 0.0) + extra_margin;
+  geometry::Box prism;
+  if (!keep_out) {
+    // the vertical prism over the footprint (its AABB, inflated by the margin), from the
+    // object's bottom to 3 m above its top
+    const Vec3 lo(obj->aabb_min.x() - rule.margin_m, obj->aabb_min.y() - rule.margin_m, obj->aabb_min.z());
+    const Vec3 hi(obj->aabb_max.x() + rule.margin_m, obj->aabb_max.y() + rule.margin_m, obj->aabb_max.z() + 3.0);
+    prism.center = 0.5 * (lo + hi);
+    prism.half_extents = 0.5 * (hi - lo);
+  }
+  auto region_distance = [&](const auto& shape) { return keep_out ? geometry::distance(obj->shape, shape) : geometry::distance(prism, shape); };
+  if (held_subject) {
+    geometry::DistanceResult re;
+    if (torque) re = region_distance(held_world_eps_);
+    distance_row(ctx, region_distance(held_world_), torque ? &re : nullptr, arm, tcp_link, 0.0, margin, rname, " [held]", out);
+    // Plus the held object's nearest vertices as point rows: when a face of the held object
+    // lies parallel to the region's face, the hull witness is the middle of the contact and
+    // moves with the mean of its corners; the vertex rows keep each corner out.
+    constexpr int kNearest = 4;
+    const std::array<int, kNearest> best_v = detail::smallest_vertices<kNearest>(held_world_, [&](const Vec3& p) {
+      const geometry::DistanceResult rv = region_distance(geometry::Sphere{p, 0.0});
+      return rv.ok() ? rv.distance : std::numeric_limits<double>::infinity();
+    });
+    static const char* corner[kNearest] = {" [held corner 1]", " [held corner 2]", " [held corner 3]", " [held corner 4]"};
+    for (int c = 0; c < kNearest; ++c) {
+      const int v = best_v[static_cast<std::size_t>(c)];
+      if (v < 0) continue;
+      geometry::DistanceResult rc;
+      if (torque) rc = region_distance(geometry::Sphere{held_world_eps_.vertex(v), 0.0});
+      distance_row(ctx, region_distance(geometry::Sphere{held_world_.vertex(v), 0.0}), torque ? &rc : nullptr, arm, tcp_link, 0.0, margin,
+                   rname, corner[c], out);
+    }
+  } else {
+    for (std::size_t bi = 0; bi < ctx.bodies.size(); ++bi) {
+      const CollisionBody& b = ctx.bodies[bi];
+      if (!detail::subject_has_body(ctx, rule.subject, b)) continue;
+      geometry::DistanceResult re;
+      if (torque) re = region_distance(ctx.world_eps[bi]);
+      distance_row(ctx, region_distance(ctx.world[bi]), torque ? &re : nullptr, arm, b.link, b.shape.radius, margin, rname,
+                   b.name.c_str() + b.name.find('/'), out);
+    }
+  }
+}
+
+}  // namespace semsafe::barriers

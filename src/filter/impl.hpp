@@ -1,0 +1,87 @@
+#pragma once
+// CellFilter::Impl — the filter's state, shared by its source files (internal to src/filter):
+//   filter.cpp    set-up (planning the rows), the step orchestration, accessors
+//   validate.cpp  the step-input validator
+//   nominal.cpp   the nominal command (built-in OSC or the caller's), the QP objective, the fallback
+//   solve.cpp     the QP bounds and the solve ladder (hard → relaxed → soft → fallback) with its audit
+#include <Eigen/Core>
+#include <chrono>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "semsafe/barriers/builders.hpp"
+#include "semsafe/barriers/context.hpp"
+#include "semsafe/filter.hpp"
+#include "semsafe/qp.hpp"
+
+namespace semsafe {
+
+// Per arm: the nominal controller's and the objective's working memory.
+struct ArmNominal {
+  Eigen::MatrixXd Pblock;  // objective block
+  Eigen::MatrixXd Nv;      // velocity level: null-space projector I − J⁺J
+  Eigen::MatrixXd Jpinv;   // dof×6 damped pseudo-inverse
+  Eigen::MatrixXd S;       // dof×dof scratch
+  Matrix6Xd WJ;            // W_o J scratch
+  Eigen::VectorXd qdes;    // posture
+  Eigen::VectorXd tmp, tmp2;
+  bool posture_set = false;
+};
+
+struct CellFilter::Impl {
+  Impl(const Cell& c, FilterLevel lv, FilterSettings st, Environment e);
+
+  // --- set-up (filter.cpp) ---
+  void set_environment(Environment e);
+  void plan_rows();
+
+  // --- the step (filter.cpp) and its stages ---
+  StepStatus step(const Eigen::Ref<const Eigen::VectorXd>& q, const Eigen::Ref<const Eigen::VectorXd>& qd, const Nominal& nom,
+                  Eigen::Ref<Eigen::VectorXd> cmd) noexcept;
+  StepStatus reject(Eigen::Ref<Eigen::VectorXd> cmd) noexcept;  // invalid input: the last safe command
+  bool build_rows() noexcept;                                   // planned rows, then C_sem, then the torque map
+  void finish(std::chrono::steady_clock::time_point t0, const Eigen::Ref<Eigen::VectorXd>& cmd) noexcept;  // diagnostics
+  // nominal.cpp
+  void nominal(const Eigen::VectorXd& q, const Eigen::VectorXd& qd, const Nominal& nom) noexcept;
+  void nominal_from_targets(const Eigen::VectorXd& q, const Eigen::VectorXd& qd, const Nominal& nom) noexcept;
+  void objective() noexcept;
+  void fallback(const Eigen::VectorXd& qd, Eigen::Ref<Eigen::VectorXd> cmd) noexcept;
+  // solve.cpp
+  void bounds(const Eigen::VectorXd& q, const Eigen::VectorXd& qd) noexcept;
+  void solve(const Eigen::VectorXd& qd, Eigen::Ref<Eigen::VectorXd> cmd) noexcept;
+  qp::Status solve_hard(int m) noexcept;
+  qp::Status solve_soft(int m) noexcept;
+  void take_solution(int m, Eigen::Ref<Eigen::VectorXd> cmd) noexcept;
+  bool solution_holds(int m, bool velocity_relaxed_bounds) const noexcept;
+
+  FilterLevel level() const noexcept { return ctx.level(); }
+
+  Cell cell;
+  FilterSettings s;
+  JointLayout layout;
+  int n = 0;
+  barriers::BarrierContext ctx;
+  std::vector<ArmNominal> arm_nominal;
+  std::vector<std::pair<int, int>> self_pairs;
+  std::vector<barriers::RowSpec> plan;
+  barriers::RowEmitter out;
+  barriers::SemanticRowBuilder semantic;
+  Eigen::MatrixXd P;  // n×n
+  Eigen::VectorXd qvec, lb, ub, l, u, u_nom, last_safe;
+  Eigen::VectorXd lb_vel, ub_vel;  // velocity level: bounds without the acceleration limits
+  Eigen::VectorXd qbuf, qdbuf;
+  qp::DenseQpSolver hard, soft;
+  qp::Result result;
+  Eigen::VectorXd soft_rho;
+  std::vector<qp::ActiveSide> warm_rows, warm_bounds;
+  bool have_warm = false;
+  bool have_command = false;  // last_safe holds a command computed by a step
+  Diagnostics diag;
+  InputCheck check;
+  std::string empty_name;
+  semantics::SceneBuffer* scene_buffer = nullptr;
+  semantics::StalePolicy stale_policy;
+};
+
+}  // namespace semsafe
