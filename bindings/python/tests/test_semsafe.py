@@ -234,7 +234,7 @@ def test_closed_loop_keeps_barriers(cell):
 
 
 # --- scene API (mirrors test_scene_bad_input / test_scene_closed_loop / test_runtime_settings of
-# tests/capi/test_capi_c.c) -----------------------------------------------------------------------
+# tests/capi/capi_c_test.c) -----------------------------------------------------------------------
 
 SCENE_JSON = (MODELS / "scenes/table4_electronics.json").read_text()
 RULES_JSON = (MODELS / "scenes/rules_example.json").read_text()
@@ -429,7 +429,7 @@ def limits_loop(cell, a, b, reduced, steps=600):
 
 
 def test_scene_safety_limits_plain_equals_json(cell):
-    """Mirrors test_scene_safety_limits in test_capi_c.c: the plain-struct limits and the same
+    """Mirrors test_scene_safety_limits in capi_c_test.c: the plain-struct limits and the same
     "safety_limits" JSON (peer) give identical commands; the speed box |v_i| <= v/sqrt(3) holds on
     the simulator and binds; trigger planes switch to the reduced set; bad fields are errors."""
     empty = '{"format": "semsafe.scene/1", "arms": ["ur5e", "ur10e"], "objects": []}'

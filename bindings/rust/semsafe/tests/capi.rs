@@ -93,7 +93,7 @@ fn closed_loop_keeps_barriers() {
     assert!(modified > 100 && named > 0);
 }
 
-// --- scene API (mirrors test_scene_bad_input / test_scene_closed_loop of tests/capi/test_capi_c.c)
+// --- scene API (mirrors test_scene_bad_input / test_scene_closed_loop of tests/capi/capi_c_test.c)
 
 fn cup() -> Vec<[f64; 3]> {
     (0..8).map(|i| [if i & 1 != 0 { 0.045 } else { -0.045 }, if i & 2 != 0 { 0.045 } else { -0.045 }, if i & 4 != 0 { 0.075 } else { -0.075 }]).collect()
@@ -238,7 +238,7 @@ fn gravity_compensation_holds_the_cell() {
     assert_eq!(f.gravity(&HOME, &mut g).err().unwrap().status, sys::SEMSAFE_ERR_SIZE_MISMATCH);
 }
 
-/// Mirrors test_scene_safety_limits (tests/capi/test_capi_c.c): plain-struct limits == the same
+/// Mirrors test_scene_safety_limits (tests/capi/capi_c_test.c): plain-struct limits == the same
 /// "safety_limits" JSON (bit-identical commands); the speed box |v_i| ≤ v/√3 holds on the
 /// simulator and binds; trigger planes switch to the reduced set; bad fields are rejected.
 #[test]
