@@ -59,34 +59,66 @@ if(SEMSAFE_WARNINGS_AS_ERRORS)
 endif()
 
 # --- the core library ----------------------------------------------------------------------------
-# The core never includes transport (rtde/, dds/), bindings or clients: those folders build their
-# own targets on top of semsafe::semsafe.
-set(SEMSAFE_CORE_MODULES model dynamics geometry barriers qp filter semantics io sim)
-set(SEMSAFE_CORE_SOURCES)
-foreach(m IN LISTS SEMSAFE_CORE_MODULES)
-  file(GLOB _src CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/${m}/*.cpp)
-  list(APPEND SEMSAFE_CORE_SOURCES ${_src})
-endforeach()
+# One OBJECT library per core module (semsafe_<module>, the sources of src/<module>/), each linking
+# only the modules and third-party libraries cmake/modules.cmake allows it; the `layering` test
+# (cmake/check_layering.cmake) checks every #include of the core against the same table. The core
+# never includes transport (rtde/, dds/), bindings or clients: those folders build their own
+# targets on top of semsafe::core or semsafe::semsafe.
+include(cmake/modules.cmake)
+add_library(semsafe::SuiteSparse INTERFACE IMPORTED)
+set_target_properties(semsafe::SuiteSparse PROPERTIES INTERFACE_INCLUDE_DIRECTORIES ${CHOLMOD_INCLUDE_DIR}
+  INTERFACE_LINK_LIBRARIES "${CHOLMOD_LIBRARY};${AMD_LIBRARY};${LDL_LIBRARY};${SUITESPARSECONFIG_LIBRARY}")
+set(SEMSAFE_THIRD_PARTY_Eigen Eigen3::Eigen)
+set(SEMSAFE_THIRD_PARTY_urdfdom PkgConfig::URDFDOM)
+set(SEMSAFE_THIRD_PARTY_libccd PkgConfig::CCD)
+set(SEMSAFE_THIRD_PARTY_SuiteSparse semsafe::SuiteSparse)
+set(SEMSAFE_THIRD_PARTY_nlohmann_json nlohmann_json::nlohmann_json)
 
-# semsafe_core (semsafe::core): the C++ API, a static PIC library for C++ users and the tests.
-# semsafe (semsafe::semsafe): the shared library with the stable C ABI (capi/semsafe.h); it embeds
-# the core and exports only semsafe_* symbols.
-add_library(semsafe_core STATIC ${SEMSAFE_CORE_SOURCES})
-add_library(semsafe::core ALIAS semsafe_core)
 configure_file(cmake/version.hpp.in ${CMAKE_CURRENT_BINARY_DIR}/include/semsafe/version.hpp @ONLY)
-target_include_directories(semsafe_core
-  PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
-         $<BUILD_INTERFACE:${CMAKE_CURRENT_BINARY_DIR}/include>
-         $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
-  PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src ${CHOLMOD_INCLUDE_DIR})
-target_link_libraries(semsafe_core
-  PUBLIC Eigen3::Eigen
-  PRIVATE nlohmann_json::nlohmann_json PkgConfig::URDFDOM PkgConfig::CCD
-  ${CHOLMOD_LIBRARY} ${AMD_LIBRARY} ${LDL_LIBRARY} ${SUITESPARSECONFIG_LIBRARY})
-target_compile_options(semsafe_core PRIVATE ${SEMSAFE_WARNING_FLAGS})
-target_compile_definitions(semsafe_core PRIVATE
-  SEMSAFE_SOURCE_MODELS_DIR="${CMAKE_CURRENT_SOURCE_DIR}/models"
-  SEMSAFE_INSTALL_MODELS_DIR="${CMAKE_INSTALL_FULL_DATADIR}/semsafe/models")
+set(SEMSAFE_PUBLIC_INCLUDE_DIRS
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_BINARY_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+foreach(m IN LISTS SEMSAFE_CORE_MODULES)
+  set(_t semsafe_${m})
+  if(SEMSAFE_MODULE_${m}_HEADER_ONLY)
+    add_library(${_t} INTERFACE)
+    set(_public INTERFACE)
+    set(_private INTERFACE)
+  else()
+    file(GLOB _src CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/${m}/*.cpp)
+    add_library(${_t} OBJECT ${_src})
+    set(_public PUBLIC)
+    set(_private PRIVATE)
+    target_include_directories(${_t} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
+    target_compile_options(${_t} PRIVATE ${SEMSAFE_WARNING_FLAGS})
+  endif()
+  target_include_directories(${_t} ${_public} ${SEMSAFE_PUBLIC_INCLUDE_DIRS})
+  foreach(_scope PUBLIC PRIVATE)
+    foreach(_dep IN LISTS SEMSAFE_MODULE_${m}_${_scope})
+      target_link_libraries(${_t} ${_${_scope}} semsafe_${_dep})
+    endforeach()
+    foreach(_dep IN LISTS SEMSAFE_MODULE_${m}_THIRD_PARTY_${_scope})
+      if(NOT DEFINED SEMSAFE_THIRD_PARTY_${_dep})
+        message(FATAL_ERROR "cmake/modules.cmake: module ${m}: unknown third-party name '${_dep}'")
+      endif()
+      target_link_libraries(${_t} ${_${_scope}} ${SEMSAFE_THIRD_PARTY_${_dep}})
+    endforeach()
+  endforeach()
+endforeach()
+# The models' paths go to the one file that reads them: every other object's command line stays
+# the same across checkouts (a compiler cache shared by two worktrees hits).
+set_source_files_properties(src/model/model.cpp PROPERTIES COMPILE_DEFINITIONS
+  "SEMSAFE_SOURCE_MODELS_DIR=\"${CMAKE_CURRENT_SOURCE_DIR}/models\";SEMSAFE_INSTALL_MODELS_DIR=\"${CMAKE_INSTALL_FULL_DATADIR}/semsafe/models\"")
+
+# semsafe_core (semsafe::core): the C++ API, a static PIC library bundling every module's objects,
+# for C++ users and the tests. semsafe (semsafe::semsafe): the shared library with the stable C ABI
+# (capi/semsafe.h); it embeds the core and exports only semsafe_* symbols.
+add_library(semsafe_core STATIC)
+add_library(semsafe::core ALIAS semsafe_core)
+target_include_directories(semsafe_core PUBLIC ${SEMSAFE_PUBLIC_INCLUDE_DIRS})
+list(TRANSFORM SEMSAFE_CORE_MODULES PREPEND semsafe_ OUTPUT_VARIABLE _module_targets)
+target_link_libraries(semsafe_core PUBLIC ${_module_targets})
 set_target_properties(semsafe_core PROPERTIES EXPORT_NAME core)
 
 file(GLOB SEMSAFE_CAPI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/capi/*.cpp)

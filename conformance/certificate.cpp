@@ -74,6 +74,13 @@ json histogram(const std::vector<double>& v) {
   return json{{"unit", "us"}, {"edges", e}, {"counts", c}, {"binning", "log, 20 bins per decade; bin i = [edges[i], edges[i+1])"}};
 }
 
+// The digest as 16 hex digits (a JSON number would lose bits above 2^53 in most readers).
+std::string digest_hex(std::uint64_t d) {
+  char b[24];
+  std::snprintf(b, sizeof b, "%016llx", static_cast<unsigned long long>(d));
+  return b;
+}
+
 json stats_json(const EpisodeStats& s) {
   json viol, pct, hmin, worst;
   for (int c = 0; c < kNumBarrierCategories; ++c) {
@@ -94,7 +101,8 @@ json stats_json(const EpisodeStats& s) {
               {"qp_iterations_mean", s.steps ? static_cast<double>(s.qp_iterations_sum) / s.steps : 0.0},
               {"slack_max", s.slack_max},
               {"task_completed", s.task_completed},
-              {"final_distance_m", s.final_distance_m}};
+              {"final_distance_m", s.final_distance_m},
+              {"command_digest", digest_hex(s.command_digest)}};
 }
 
 std::string read_first_line(const char* path, const char* key) {
@@ -282,14 +290,15 @@ bool write_certificate(RunConfig& cfg, const RunResults& res, const std::vector<
                {"warmup_cycles_per_episode", cfg.warmup_cycles},
                {"skipped_periods", res.skipped_periods},
                {"sleep", "clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME) on an absolute grid"}};
-  j["filter"] = {{"level", "torque"}, {"mode", "Sem-CBF"}, {"cell", cfg.cell_path}, {"arms", 2}};
+  j["filter"] = {{"level", "torque"}, {"mode", "Sem-CBF"}, {"cell", cfg.cell_path}, {"arms", 2},
+                 {"interface", "C ABI (libsemsafe.so): semsafe_filter_step, scene by semsafe_scene_set_json"}};
   j["semantic_side"] = {{"rate_hz", cfg.semantic_rate_hz},
                         {"publications", res.publications},
                         {"publication_errors", res.publication_errors},
                         {"publish_us", {{"mean", res.publish_us_mean}, {"max", res.publish_us_max}}},
                         {"scene_max_age_s", cfg.scene_max_age_s},
                         {"stale_steps", s.stale},
-                        {"handover", "wait-free triple buffer (SceneBuffer), one writer and one reader per buffer"}};
+                        {"handover", "wait-free triple buffer (SceneBuffer; the filter's inside its semsafe_scene_t), one writer and one reader per buffer"}};
   j["stress"] = {{"cpu_threads", cfg.stress_cpu}, {"mem_mb", cfg.stress_mem_mb}, {"iterations", res.stress_iterations}};
   j["injection"] = {{"allocation", cfg.inject_allocation}, {"overrun_us", cfg.inject_overrun_us}, {"every_n_cycles", cfg.inject_every}};
 

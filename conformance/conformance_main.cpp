@@ -7,10 +7,12 @@
 //                       [--table4-seconds S] [--python PATH]
 //
 // Threads: the control thread (pinned to one core, SCHED_FIFO and mlockall when permitted,
-// absolute-deadline clock_nanosleep every 2 ms) runs the episodes; the semantic thread (pinned to
-// the other core(s)) re-publishes the current episode's scene and rules at 5 Hz into the scene
-// buffers the filters read (the wait-free triple-buffer hand-over: one writer, one reader per
-// buffer); optional stressor threads share the semantic core. The main thread prints a status
+// absolute-deadline clock_nanosleep every 2 ms) runs the episodes — the filter under test is the C
+// ABI (capi/semsafe.h) of the shared library, and the timed region is exactly its
+// semsafe_filter_step call; the semantic thread (pinned to the other core(s)) re-publishes the
+// current episode's scene and rules at 5 Hz, to the filter through semsafe_scene_set_json and to
+// the judge through its scene buffer (the wait-free triple-buffer hand-over: one writer, one
+// reader each); optional stressor threads share the semantic core. The main thread prints a status
 // line every 10 s. Exit status: 0 every threshold passed, 3 a threshold failed, 2 bad arguments,
 // 1 an error.
 #include <pthread.h>
@@ -160,7 +162,7 @@ void mem_stressor(Shared& sh, int mb) {
 // Control thread
 // ---------------------------------------------------------------------------------------------
 struct ControlArgs {
-  const Cell* cell;
+  const CellFile* cell;  // the C++ Cell and the C ABI handle, from the one cell file
   const RunConfig* cfg;
   RunResults* res;
   Shared* sh;
@@ -181,7 +183,7 @@ void control_loop(ControlArgs a) {
   std::uint64_t next_seed = cfg.seed;
   int episode_index = 0;
   std::unique_ptr<Scenario> random_sc;
-  alloc::Counts alloc_total{};
+  testing::AllocationCounts alloc_total{};
   std::uint64_t inject_counter = 0;
   while (now_ns() < loop_end && res.cycles.size() < capacity && !sh.stop.load()) {
     // --- episode set-up (outside the timed cycles; allocates) ---
@@ -191,7 +193,7 @@ void control_loop(ControlArgs a) {
       sc = &(*a.table4)[static_cast<std::size_t>(episode_index)];
       rec.kind = "table4";
     } else {
-      random_sc = std::make_unique<Scenario>(random_scenario(*a.cell, next_seed, cfg.random_episode_s));
+      random_sc = std::make_unique<Scenario>(random_scenario(a.cell->cell(), next_seed, cfg.random_episode_s));
       ++next_seed;
       sc = random_sc.get();
       rec.kind = "random";
@@ -216,10 +218,10 @@ void control_loop(ControlArgs a) {
       const bool inject = (inject_counter++ % static_cast<std::uint64_t>(cfg.inject_every)) == 0;
       rusage r0, r1;
       getrusage(RUSAGE_THREAD, &r0);
-      const alloc::Counts c0 = alloc::thread_counts();
+      const testing::AllocationCounts c0 = testing::thread_allocation_counts();
       const std::int64_t cpu0 = now_ns(CLOCK_THREAD_CPUTIME_ID);
       const std::int64_t t0 = now_ns();
-      alloc::arm(true);
+      testing::arm_thread_counter(true);
       if (inject && cfg.inject_overrun_us > 0.0) {  // deliberate overrun: burn CPU inside the step
         const std::int64_t until = cpu0 + static_cast<std::int64_t>(cfg.inject_overrun_us * 1e3);
         while (now_ns(CLOCK_THREAD_CPUTIME_ID) < until) {
@@ -230,11 +232,11 @@ void control_loop(ControlArgs a) {
         escape(p);
         std::free(p);
       }
-      ep->filter_step();
-      alloc::arm(false);
+      ep->filter_step();  // exactly one semsafe_filter_step call (inline)
+      testing::arm_thread_counter(false);
       const std::int64_t t1 = now_ns();
       const std::int64_t cpu1 = now_ns(CLOCK_THREAD_CPUTIME_ID);
-      const alloc::Counts c1 = alloc::thread_counts();
+      const testing::AllocationCounts c1 = testing::thread_allocation_counts();
       getrusage(RUSAGE_THREAD, &r1);
       ep->finish();
 
@@ -250,7 +252,7 @@ void control_loop(ControlArgs a) {
       s.majflt = static_cast<std::uint16_t>(r1.ru_majflt - r0.ru_majflt);
       s.nivcsw = static_cast<std::uint16_t>(r1.ru_nivcsw - r0.ru_nivcsw);
       s.nvcsw = static_cast<std::uint16_t>(r1.ru_nvcsw - r0.ru_nvcsw);
-      const Diagnostics& fd = ep->filter_diagnostics();
+      const FilterDiagnostics& fd = ep->filter_diagnostics();
       s.qp_iterations = static_cast<std::uint16_t>(std::min(fd.qp_iterations, 65535));
       s.outcome = static_cast<std::uint8_t>(fd.outcome);
       s.stale = fd.scene_stale;
@@ -461,9 +463,9 @@ int main(int argc, char** argv) {
       res.started_utc = buf;
     }
     std::filesystem::create_directories(cfg.out_dir);
-    res.interposer_active = alloc::active();
+    res.interposer_active = testing::interposer_active();
     if (!res.interposer_active) throw Error(ErrorCode::kInvalidArgument, "the allocation interposer is not active (sanitizer build?): cannot certify allocations");
-    const Cell cell = Cell::from_json_file(cfg.cell_path);
+    const CellFile cell(cfg.cell_path);
 
     std::printf("semsafe-conformance %s (%s mode): %.0f s RT loop at %.0f Hz, torque-level Sem-CBF, out: %s\n", SEMSAFE_VERSION_STRING,
                 cfg.quick ? "quick" : "full", cfg.duration_s, 1e6 / cfg.period_us, cfg.out_dir.c_str());
@@ -485,7 +487,7 @@ int main(int argc, char** argv) {
 
     // --- Table 4 reproduction (offline: no filter / Geo-CBF / Sem-CBF, torque level) ---
     std::vector<Scenario> table4;
-    for (const std::string& name : table4_names()) table4.push_back(table4_scenario(cell, name, cfg.table4_seconds));
+    for (const std::string& name : table4_names()) table4.push_back(table4_scenario(cell.cell(), name, cfg.table4_seconds));
     std::printf("  Table 4 reproduction (%.1f s per run, torque level):\n", cfg.table4_seconds);
     std::printf("    %-20s %-9s %6s %6s %6s %6s | %s\n", "scene", "filter", "C_sem", "C_env", "C_self", "C_lim", "task (final distance)");
     for (const Scenario& sc : table4)

@@ -6,7 +6,7 @@
 #include <string>
 #include <vector>
 
-#include "alloc_interposer.hpp"
+#include "alloc_counter.hpp"
 #include "scenario.hpp"
 
 namespace semsafe::conformance {
@@ -99,7 +99,7 @@ struct RunResults {
   std::uint64_t publications = 0, publication_errors = 0;
   double publish_us_max = 0.0, publish_us_mean = 0.0;
   bool interposer_active = false;
-  alloc::Counts step_alloc_detail;
+  testing::AllocationCounts step_alloc_detail;
   std::uint64_t stress_iterations = 0;
   std::string started_utc;
   // /proc/stat of the control CPU over the RT loop [USER_HZ ticks]: the hypervisor's steal time

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <fstream>
 #include <sstream>
 
 #include "semsafe/dynamics.hpp"
@@ -32,6 +33,149 @@ sem::MergedRules merged_rules(const sem::Scene& scene, const sem::RuleBaseParams
   if (!explicit_rules.rules.empty() || explicit_rules.has_limits) src.push_back({sem::RuleSource::kExplicit, "conformance", explicit_rules});
   return sem::merge_rules(src, scene);
 }
+
+sem::RuleSet as_rule_set(const sem::MergedRules& merged) {
+  sem::RuleSet rs;
+  rs.rules.reserve(merged.rules.size());
+  for (const sem::MergedRule& m : merged.rules) rs.rules.push_back(m.rule);
+  rs.has_limits = !merged.limit_sources.empty();
+  rs.limits = merged.limits;
+  return rs;
+}
+
+// ---------------------------------------------------------------------------------------------
+// The C ABI side: errors, the cell, settings and environment conversion
+// ---------------------------------------------------------------------------------------------
+
+namespace {
+
+ErrorCode code_of(semsafe_status_t st) noexcept {
+  switch (st) {
+    case SEMSAFE_ERR_SIZE_MISMATCH: return ErrorCode::kSizeMismatch;
+    case SEMSAFE_ERR_NOT_FINITE: return ErrorCode::kNotFinite;
+    case SEMSAFE_ERR_PARSE: return ErrorCode::kParse;
+    case SEMSAFE_ERR_IO: return ErrorCode::kIo;
+    case SEMSAFE_ERR_CAPACITY: return ErrorCode::kCapacity;
+    default: return ErrorCode::kInvalidArgument;
+  }
+}
+
+// Throws semsafe::Error carrying the C ABI's message when `st` is not SEMSAFE_OK.
+void check_c(semsafe_status_t st, const char* call, const char* message) {
+  if (st == SEMSAFE_OK) return;
+  throw Error(code_of(st), std::string(call) + ": " + (message && *message ? message : semsafe_status_string(st)));
+}
+
+}  // namespace
+
+CellFile::CellFile(const std::string& path) : path_(path), cell_(Cell::from_json_file(path)) {
+  char err[512] = {0};
+  check_c(semsafe_cell_load_file(path.c_str(), &handle_, err, sizeof err), "semsafe_cell_load_file", err);
+  std::size_t dof = 0, arms = 0;
+  semsafe_cell_dof(handle_, &dof);
+  semsafe_cell_arm_count(handle_, &arms);
+  bool same = dof == static_cast<std::size_t>(cell_.total_dof()) && arms == cell_.robots.size();
+  for (std::size_t a = 0; same && a < arms; ++a) same = cell_.robots[a].name == semsafe_cell_arm_name(handle_, a);
+  if (!same) {
+    semsafe_cell_destroy(handle_);
+    throw Error(ErrorCode::kInvalidArgument, "CellFile: the C ABI cell loaded from " + path + " differs from the C++ one (arms or joints)");
+  }
+}
+
+CellFile::~CellFile() { semsafe_cell_destroy(handle_); }
+
+semsafe_filter_settings_t to_c_settings(const FilterSettings& s, const Environment& env) {
+  // C++-only fields (no semsafe_filter_settings_t namesake): the C filter runs with their defaults
+  const FilterSettings d;
+  const struct {
+    const char* name;
+    double value, fallback;
+  } cpp_only[] = {{"exact_drift_distance_m", s.exact_drift_distance_m, d.exact_drift_distance_m},
+                  {"far_field_distance_m", s.far_field_distance_m, d.far_field_distance_m},
+                  {"task_force_max_N", s.task_force_max_N, d.task_force_max_N},
+                  {"manipulability_min", s.manipulability_min, d.manipulability_min},
+                  {"geometric_robustness_m", s.geometric_robustness_m, d.geometric_robustness_m}};
+  for (const auto& f : cpp_only)
+    if (!(f.value == f.fallback))
+      throw Error(ErrorCode::kInvalidArgument, std::string("Episode: FilterSettings::") + f.name +
+                                                   " is not in the C ABI settings (semsafe_filter_settings_t) and must keep its default");
+  semsafe_filter_settings_t c;
+  semsafe_filter_settings_default(&c);  // struct_size, and the capacity defaults
+  c.period_s = s.period_s;
+  c.margin_self_m = s.margin_self_m;
+  c.margin_env_m = s.margin_env_m;
+  c.within_arm_min_separation = s.within_arm_min_separation;
+  for (std::size_t k = 0; k < kNumBarrierCategories; ++k) c.class_k[k] = semsafe_class_k_t{s.class_k[k].gamma, s.class_k[k].gamma1, s.class_k[k].gamma2};
+  c.soft_rho = s.soft_rho;
+  c.soft_activation = s.soft_activation;
+  c.w_translation = s.w_translation;
+  c.w_rotation = s.w_rotation;
+  c.w_joint = s.w_joint;
+  c.regularization = s.regularization;
+  c.kp_task = s.kp_task;
+  c.kd_task = s.kd_task;
+  c.kp_vel_task = s.kp_vel_task;
+  c.kp_joint = s.kp_joint;
+  c.kd_joint = s.kd_joint;
+  c.max_task_speed = s.max_task_speed;
+  c.qp_max_iterations = s.qp_max_iterations;
+  c.sampled_data_correction = s.sampled_data_correction ? 1 : 0;
+  c.max_rows = s.max_rows;
+  c.max_obstacles = std::max(c.max_obstacles, static_cast<int32_t>(env.obstacles.size()));
+  c.max_moving_obstacles = std::max(c.max_moving_obstacles, static_cast<int32_t>(env.moving.size()));
+  c.speed_blend_per_m = s.speed_blend_per_m;
+  c.semantic_robustness_m = s.semantic_robustness_m;
+  c.max_semantic_rows = s.max_semantic_rows;
+  c.semantic_speed_robustness = s.semantic_speed_robustness;
+  return c;
+}
+
+namespace {
+
+// The environment as C structs; the arrays it points into live in `store`.
+struct CEnvironment {
+  semsafe_environment_t env{};
+  std::vector<double> vertices;  // every obstacle's vertices, back to back
+  std::vector<semsafe_obstacle_t> obstacles;
+  std::vector<semsafe_moving_sphere_t> moving;
+};
+
+void to_c_environment(const Environment& in, CEnvironment& out) {
+  semsafe_environment_default(&out.env);
+  out.env.table = in.table ? 1 : 0;
+  out.env.workspace_enabled = in.workspace_enabled ? 1 : 0;
+  for (int i = 0; i < 3; ++i) {
+    out.env.workspace_min[i] = in.workspace_min[i];
+    out.env.workspace_max[i] = in.workspace_max[i];
+  }
+  std::size_t nv = 0;
+  for (const geometry::ConvexPolytope& p : in.obstacles) nv += static_cast<std::size_t>(p.num_vertices());
+  out.vertices.reserve(3 * nv);  // no reallocation below: the obstacles point into it
+  for (std::size_t i = 0; i < in.obstacles.size(); ++i) {
+    const geometry::ConvexPolytope& p = in.obstacles[i];
+    const std::size_t first = out.vertices.size();
+    for (int v = 0; v < p.num_vertices(); ++v)
+      for (int k = 0; k < 3; ++k) out.vertices.push_back(p.vertex(v)[k]);
+    out.obstacles.push_back(semsafe_obstacle_t{out.vertices.data() + first, static_cast<std::size_t>(p.num_vertices()),
+                                               i < in.obstacle_names.size() ? in.obstacle_names[i].c_str() : nullptr});
+  }
+  for (const MovingObstacle& m : in.moving) {
+    semsafe_moving_sphere_t c{};
+    for (int k = 0; k < 3; ++k) {
+      c.center[k] = m.sphere.center[k];
+      c.velocity[k] = m.velocity[k];
+    }
+    c.radius = m.sphere.radius;
+    c.name = m.name.empty() ? nullptr : m.name.c_str();
+    out.moving.push_back(c);
+  }
+  out.env.obstacles = out.obstacles.empty() ? nullptr : out.obstacles.data();
+  out.env.obstacle_count = out.obstacles.size();
+  out.env.moving = out.moving.empty() ? nullptr : out.moving.data();
+  out.env.moving_count = out.moving.size();
+}
+
+}  // namespace
 
 namespace {
 
@@ -102,7 +246,15 @@ Scenario table4_scenario(const Cell& cell, const std::string& name, double durat
   } else {
     throw Error(ErrorCode::kInvalidArgument, "unknown Table 4 scene '" + name + "' (table4_containers, table4_electronics, table4_fragile)");
   }
-  sc.scene = sem::load_scene_file(shipped_models_dir() + "/scenes/" + name + ".json", sem::SceneLimits::for_cell(cell));
+  const std::string path = shipped_models_dir() + "/scenes/" + name + ".json";
+  {
+    std::ifstream f(path, std::ios::binary);
+    if (!f) throw Error(ErrorCode::kIo, path + ": cannot open file");
+    std::ostringstream text;
+    text << f.rdbuf();
+    sc.scene_json = text.str();
+  }
+  sc.scene = sem::parse_scene(sc.scene_json, sem::SceneLimits::for_cell(cell), path);
   sc.rules = merged_rules(sc.scene, sc.rule_params, sc.explicit_rules);
   obstacles_from_scene(sc.scene, sc.env);
   return sc;
@@ -193,7 +345,8 @@ Scenario draw_random(const Cell& cell, Rng& rng, std::uint64_t seed, double D) {
     grasps += buf;
   }
   js << "], \"grasps\": [" << grasps << "]}";
-  sc.scene = sem::parse_scene(js.str(), sem::SceneLimits::for_cell(cell), sc.name);
+  sc.scene_json = js.str();
+  sc.scene = sem::parse_scene(sc.scene_json, sem::SceneLimits::for_cell(cell), sc.name);
 
   // Random static obstacles (C_env): floating boxes in the shared workspace.
   const int n_obs = rng.integer(0, 2);
@@ -286,32 +439,71 @@ Scenario random_scenario(const Cell& cell, std::uint64_t seed, double duration_s
 // Episode
 // ---------------------------------------------------------------------------------------------
 
-Episode::Episode(const Cell& cell, const Scenario& scenario, FilterLevel level, FilterMode mode, double scene_max_age_s, FilterSettings settings)
+Episode::Episode(const CellFile& cf, const Scenario& scenario, FilterLevel level, FilterMode mode, double scene_max_age_s, FilterSettings settings)
     : scenario_(scenario),
       level_(level),
       mode_(mode),
-      filter_buffer_(sem::SceneCapacity{}, scene_max_age_s),
+      period_s_(settings.period_s),
+      rule_context_(sem::RuleContext::for_cell(cf.cell())),
       judge_buffer_(sem::SceneCapacity{}, 1e9),
-      filter_(cell, level, settings, scenario.env),
-      judge_(cell, level, settings, scenario.env),
-      plant_(cell, [] {
+      judge_(cf.cell(), level, settings, scenario.env),
+      plant_(cf.cell(), [] {
         sim::SimSettings ss;
         ss.hard_stops = false;  // the judge detects limit violations; the plant must not hide them
         return ss;
       }()) {
+  const Cell& cell = cf.cell();
   check_cell(cell);
-  filter_buffer_.publish(scenario.scene, scenario.rules);
+  // --- the filter under test, through the C ABI ---
+  char err[512] = {0};
+  const semsafe_filter_settings_t cs = to_c_settings(settings, scenario.env);
+  CEnvironment ce;
+  to_c_environment(scenario.env, ce);
+  semsafe_filter_t* f = nullptr;
+  check_c(semsafe_filter_create(cf.handle(), level == FilterLevel::kTorque ? SEMSAFE_LEVEL_TORQUE : SEMSAFE_LEVEL_VELOCITY, &cs, &ce.env, &f, err,
+                                sizeof err),
+          "semsafe_filter_create", err);
+  filter_.reset(f);
+  if (settings.reduced_mode)
+    check_c(semsafe_filter_set_reduced_mode(f, 1), "semsafe_filter_set_reduced_mode", semsafe_filter_last_error(f));
+  // its scene: the capacities of a default SceneBuffer, the Episode's max age, and no built-in rules
+  // of its own (the scenario's merged rules, built-in part included, are published whole)
+  const sem::SceneCapacity cap;
+  semsafe_scene_settings_t ss;
+  semsafe_scene_settings_default(&ss);
+  ss.max_objects = cap.max_objects;
+  ss.max_rules = cap.max_rules;
+  ss.max_age_s = scene_max_age_s;
+  ss.builtin_rules = 0;
+  semsafe_scene_t* scene = nullptr;
+  check_c(semsafe_scene_create(cf.handle(), &ss, &scene, err, sizeof err), "semsafe_scene_create", err);
+  scene_.reset(scene);
+  const std::string rules = rules_json(scenario.rules);
+  check_c(semsafe_scene_set_json(scene, scenario.scene_json.c_str(), rules.c_str(), 0.0), "semsafe_scene_set_json", semsafe_scene_last_error(scene));
+  if (mode == FilterMode::kSem) {
+    const sem::StalePolicy sp;  // what CellFilter::attach_scene uses by default
+    semsafe_stale_policy_t p;
+    semsafe_stale_policy_default(&p);
+    p.extra_margin_m = sp.extra_margin_m;
+    p.speed_scale = sp.speed_scale;
+    p.force_reduced_limits = sp.force_reduced_limits ? 1 : 0;
+    check_c(semsafe_filter_attach_scene(f, scene, &p), "semsafe_filter_attach_scene", semsafe_filter_last_error(f));
+  }
+  check_c(semsafe_filter_dof(f, &n_), "semsafe_filter_dof", semsafe_filter_last_error(f));
+  if (n_ != static_cast<std::size_t>(cell.total_dof()))
+    throw Error(ErrorCode::kSizeMismatch, "Episode: the C ABI filter has " + std::to_string(n_) + " joints, the cell " + std::to_string(cell.total_dof()));
+  // --- the judge ---
   judge_buffer_.publish(scenario.scene, scenario.rules);
   judge_.attach_scene(&judge_buffer_);
-  if (mode == FilterMode::kSem) filter_.attach_scene(&filter_buffer_);
-  const int n = filter_.dof();
+  const auto n = static_cast<Eigen::Index>(n_);
   q_ = scenario.q0;
   qd_ = Eigen::VectorXd::Zero(n);
   cmd_ = Eigen::VectorXd::Zero(n);
+  nominal_cmd_ = Eigen::VectorXd::Zero(n);
   judge_cmd_ = Eigen::VectorXd::Zero(n);
+  if (const sim::Status s = plant_.set_state(q_, qd_); s != sim::Status::kOk)
+    throw Error(ErrorCode::kInvalidArgument, std::string("episode: bad initial state: ") + sim::status_string(s));
   for (int a = 0; a < 2; ++a) {
-    const sim::Status s = plant_.set_state(a, q_.segment(6 * a, 6), qd_.segment(6 * a, 6));
-    if (s != sim::Status::kOk) throw Error(ErrorCode::kInvalidArgument, std::string("episode: bad initial state: ") + sim::status_string(s));
     plant_.set_mode(a, level == FilterLevel::kTorque ? sim::ActuationMode::kTorque : sim::ActuationMode::kVelocity);
     // The velocity filter assumes the drive tracks q̇ within about one control period (a stiff
     // joint velocity loop, as on a UR under speedj); the simulator's loop is set to match.
@@ -319,6 +511,12 @@ Episode::Episode(const Cell& cell, const Scenario& scenario, FilterLevel level, 
   }
   down_ << 1, 0, 0, 0, -1, 0, 0, 0, -1;
   nominal_.targets.resize(2);
+  // the C nominal: task targets per arm, no posture (= the first q seen, as for the judge)
+  semsafe_nominal_default(&c_nominal_);
+  c_nominal_.source = SEMSAFE_NOMINAL_TASK_TARGETS;
+  c_nominal_.targets = c_targets_.data();
+  c_nominal_.target_count = c_targets_.size();
+  c_diag_.struct_size = sizeof c_diag_;
   total_steps_ = static_cast<int>(std::lround(scenario.duration_s / settings.period_s));
   st_.h_min.fill(1e9);
   for (int a = 0; a < 2; ++a) {
@@ -329,19 +527,22 @@ Episode::Episode(const Cell& cell, const Scenario& scenario, FilterLevel level, 
   }
 }
 
-Episode::~Episode() = default;
+Episode::~Episode() = default;  // the scene first (it detaches from the filter), then the filter
+
+std::string Episode::rules_json(const sem::MergedRules& rules) const { return sem::to_json(as_rule_set(rules), rule_context_); }
 
 Vec3 Episode::tcp_position(int arm) const noexcept { return plant_.tcp_pose(arm).translation(); }
 
 void Episode::prepare() noexcept {
-  const double t = k_ * filter_.settings().period_s;
+  const double t = k_ * period_s_;
+  plant_.get_state(q_, qd_);
   for (int a = 0; a < 2; ++a) {
-    q_.segment(6 * a, 6) = plant_.q(a);
-    qd_.segment(6 * a, 6) = plant_.qd(a);
     const auto& w = scenario_.waypoints[static_cast<std::size_t>(a)];
     TaskTarget& tt = nominal_.targets[static_cast<std::size_t>(a)];
+    semsafe_task_target_t& ct = c_targets_[static_cast<std::size_t>(a)];
     if (w.empty()) {
       tt.active = false;
+      ct.active = 0;
       continue;
     }
     // piecewise-linear in time through the waypoints, holding the last
@@ -359,23 +560,44 @@ void Episode::prepare() noexcept {
     tt.rotation = down_;
     tt.linear_velocity.setZero();
     tt.angular_velocity.setZero();
+    // the same target for the C ABI: rotation matrix row-major, zero feed-forward
+    ct = semsafe_task_target_t{};
+    ct.active = 1;
+    ct.rotation_kind = SEMSAFE_ROTATION_MATRIX;
+    for (int r = 0; r < 3; ++r) {
+      ct.position[r] = p[r];
+      for (int c = 0; c < 3; ++c) ct.rotation[3 * r + c] = down_(r, c);
+    }
+    ct.quaternion[0] = 1.0;
   }
 }
 
-StepStatus Episode::filter_step() noexcept {
-  last_status_ = filter_.step(q_, qd_, nominal_, cmd_);
-  return last_status_;
-}
-
 void Episode::finish() noexcept {
-  if (last_status_ != StepStatus::kOk) {
+  semsafe_filter_get_diagnostics(filter_.get(), &c_diag_);
+  diag_.step_status = c_diag_.step_status;
+  diag_.outcome = static_cast<FilterOutcome>(c_diag_.outcome);
+  for (std::size_t c = 0; c < kNumBarrierCategories; ++c) diag_.h_min[c] = c_diag_.h_min[c];
+  diag_.rows = c_diag_.rows;
+  diag_.active_rows = c_diag_.active_rows;
+  diag_.slack_max = c_diag_.slack_max;
+  diag_.slack_sum = c_diag_.slack_sum;
+  diag_.qp_status = c_diag_.qp_status;
+  diag_.qp_iterations = c_diag_.qp_iterations;
+  diag_.compute_time_s = c_diag_.compute_time_s;
+  diag_.correction_norm = c_diag_.correction_norm;
+  diag_.scene_stale = c_diag_.scene_stale != 0;
+  diag_.scene_sequence = c_diag_.scene_sequence;
+  diag_.semantic_rows = c_diag_.semantic_rows;
+  diag_.semantic_rows_dropped = c_diag_.semantic_rows_dropped;
+  diag_.reduced_mode = c_diag_.reduced_mode != 0;
+  if (c_status_ != SEMSAFE_OK) {
     ++st_.invalid;
     failed_ = true;
     return;
   }
   judge_.step(q_, qd_, nominal_, judge_cmd_);
   const Diagnostics& d = judge_.diagnostics();
-  const Diagnostics& fd = filter_.diagnostics();
+  const FilterDiagnostics& fd = diag_;
   for (std::size_t c = 0; c < kNumBarrierCategories; ++c) {
     const double h = d.h_min[c];
     if (h < st_.h_min[c] && h < 1e9) {
@@ -401,12 +623,14 @@ void Episode::finish() noexcept {
   st_.qp_iterations_sum += fd.qp_iterations;
   st_.qp_iterations_max = std::max(st_.qp_iterations_max, fd.qp_iterations);
   st_.slack_max = std::max(st_.slack_max, fd.slack_max);
-  const Eigen::VectorXd& u = mode_ != FilterMode::kNone ? cmd_ : filter_.nominal_command();
-  for (int a = 0; a < 2; ++a) {
-    if (level_ == FilterLevel::kTorque) plant_.set_torque(a, u.segment(6 * a, 6));
-    else plant_.set_velocity_command(a, u.segment(6 * a, 6));
-  }
-  plant_.step(filter_.settings().period_s);
+  // no filter: the plant gets the filter's nominal command (the built-in task-space controller)
+  if (mode_ == FilterMode::kNone) semsafe_filter_nominal_command(filter_.get(), nominal_cmd_.data(), n_);
+  const Eigen::VectorXd& u = mode_ != FilterMode::kNone ? cmd_ : nominal_cmd_;
+  const auto* bytes = reinterpret_cast<const unsigned char*>(u.data());
+  for (std::size_t i = 0; i < static_cast<std::size_t>(u.size()) * sizeof(double); ++i)
+    st_.command_digest = (st_.command_digest ^ bytes[i]) * 1099511628211ull;
+  plant_.set_command(u);  // torque or velocity, by the arms' actuation mode (set from the level)
+  plant_.step(period_s_);
   ++st_.steps;
   ++k_;
 }
@@ -419,7 +643,9 @@ void Episode::step() noexcept {
 
 void Episode::publish_update(const sem::MergedRules* filter_rules) {
   const double now = sem::steady_now_s();
-  filter_buffer_.publish(scenario_.scene, filter_rules ? *filter_rules : scenario_.rules, now);
+  const std::string rules = rules_json(filter_rules ? *filter_rules : scenario_.rules);
+  check_c(semsafe_scene_set_json(scene_.get(), scenario_.scene_json.c_str(), rules.c_str(), now), "semsafe_scene_set_json",
+          semsafe_scene_last_error(scene_.get()));
   judge_buffer_.publish(scenario_.scene, scenario_.rules, now);
 }
 
@@ -438,7 +664,7 @@ EpisodeStats Episode::stats() const {
   return s;
 }
 
-EpisodeStats run_episode(const Cell& cell, const Scenario& scenario, FilterLevel level, FilterMode mode) {
+EpisodeStats run_episode(const CellFile& cell, const Scenario& scenario, FilterLevel level, FilterMode mode) {
   Episode e(cell, scenario, level, mode);
   while (!e.done()) e.step();
   return e.stats();

@@ -5,21 +5,28 @@
 // rules, a static environment (C_env obstacles), an initial joint state and, per arm, a list of
 // timed TCP waypoints (the naive nominal "task": it deliberately leads the arms across hazards and
 // into each other; the last waypoint of each active arm is that arm's goal). Two sources:
-//   * table4_scenario(): the paper's three Table 4 scenes (SPEC §10) with fixed targets;
+//   * table4_scenario(): the paper's three Table 4 scenes (docs/evaluation.md) with fixed targets;
 //   * random_scenario(seed): seeded randomized adversarial episodes — random hazard objects and
 //     static obstacles, random held payloads, random explicit rules on top of the built-in rule
 //     base, waypoints above the hazards, and the other arm driven into the first one's workspace.
 // An Episode runs one Scenario with one filter mode (no filter / Geo-CBF / Sem-CBF) on the
-// built-in simulator. A second "judge" filter, always with the full scene attached and its own
-// scene buffer, measures every category's barrier values on the executed trajectory; its command
-// is discarded. The episode's step is split into prepare() / filter_step() / finish() so that a
-// real-time harness can time exactly the filter step.
+// built-in simulator. The filter under test is the product vendors link: the C ABI of the shared
+// library (capi/semsafe.h) — semsafe_filter_create from the cell file (semsafe_cell_load_file), the
+// settings and environment converted field by field, a semsafe_scene_t fed with the scenario's
+// scene document and its merged rules as JSON (semsafe_scene_set_json, built-in rules off: the
+// merged rules are passed whole), every step through semsafe_filter_step. A second "judge"
+// filter (the C++ CellFilter), always with the full scene attached and its own scene buffer,
+// measures every category's barrier values on the executed trajectory; its command is discarded.
+// The episode's step is split into prepare() / filter_step() / finish() so that a real-time harness
+// can time exactly the filter step: filter_step() is the one semsafe_filter_step call.
 //
-// Set-up (constructors, scenario builders) allocates and may throw semsafe::Error. prepare(),
-// filter_step() and finish() allocate nothing (the filter step is the product's noexcept,
-// allocation-free step). Thread-safety: an Episode belongs to one control thread, except
-// publish_update(), which is the single writer of both scene buffers (one writer, one reader per
-// buffer: the filter reads filter_buffer, the judge reads judge_buffer, both on the control thread).
+// Set-up (constructors, scenario builders) allocates and may throw semsafe::Error (a C ABI failure
+// carries the C ABI's message). prepare(), filter_step() and finish() allocate nothing (the filter
+// step is the product's allocation-free [rt] step). Thread-safety: an Episode belongs to one
+// control thread, except publish_update(), which is the single writer of both scenes (one writer,
+// one reader each: the C scene handle is read by the filter under test, the judge's buffer by the
+// judge, both on the control thread; capi/semsafe.h: the [writer] functions may run concurrently
+// with semsafe_filter_step).
 #include <Eigen/Core>
 #include <array>
 #include <cstdint>
@@ -34,6 +41,7 @@
 #include "semsafe/scene.hpp"
 #include "semsafe/scene_buffer.hpp"
 #include "semsafe/sim.hpp"
+#include "semsafe.h"  // the C ABI (capi/), the filter under test
 
 namespace semsafe::conformance {
 
@@ -50,6 +58,7 @@ struct Scenario {
   std::string name;         // "table4_electronics", "random_0000002a"
   std::string description;  // one line for people
   semantics::Scene scene;
+  std::string scene_json;   // the "semsafe.scene/1" document `scene` was parsed from (what the C ABI gets)
   semantics::MergedRules rules;  // the reference rules the judge enforces
   semantics::RuleBaseParams rule_params;  // what built the built-in part of `rules`
   semantics::RuleSet explicit_rules;      // the explicit part (random episodes), merged into `rules`
@@ -58,6 +67,25 @@ struct Scenario {
   std::array<std::vector<Waypoint>, 2> waypoints;  // per arm; empty = hold the posture
   double duration_s = 6.0;
   std::uint64_t seed = 0;   // random episodes: the seed; Table 4: 0
+};
+
+// A cell file loaded twice: the C++ Cell (scenarios, simulator, judge) and the C ABI cell handle the
+// filter under test is created from (semsafe_cell_load_file), checked to have the same arms.
+// Set-up only; throws semsafe::Error (the C ABI's message when semsafe_cell_load_file fails).
+class CellFile {
+ public:
+  explicit CellFile(const std::string& path);
+  CellFile(const CellFile&) = delete;
+  CellFile& operator=(const CellFile&) = delete;
+  ~CellFile();
+  const std::string& path() const noexcept { return path_; }
+  const Cell& cell() const noexcept { return cell_; }
+  const semsafe_cell_t* handle() const noexcept { return handle_; }
+
+ private:
+  std::string path_;
+  Cell cell_;
+  semsafe_cell_t* handle_ = nullptr;
 };
 
 // Names of the three Table 4 scenes, in the paper's order.
@@ -72,6 +100,33 @@ Scenario random_scenario(const Cell& cell, std::uint64_t seed, double duration_s
 // Merged rules for `scene` from the built-in rule base with `params` plus `explicit_rules`.
 semantics::MergedRules merged_rules(const semantics::Scene& scene, const semantics::RuleBaseParams& params,
                                     const semantics::RuleSet& explicit_rules);
+// The merged rules as one rule set (every merged rule, active or not, in merge order, with its
+// strictest parameters, and the merged safety limits). Merged alone against the same scene — the C
+// ABI's publication with built-in rules off — it gives back the same merged rules (merging keeps the
+// first-seen order and the strictest parameters; activity comes from the scene).
+semantics::RuleSet as_rule_set(const semantics::MergedRules& merged);
+
+// The C ABI settings for `s`: every field of semsafe_filter_settings_t from its FilterSettings
+// namesake; the capacities for obstacles and moving spheres at least the defaults and at least what
+// `env` holds. Throws semsafe::Error when `s` sets a C++-only field (one semsafe_filter_settings_t
+// does not have) to other than its default: the C filter would silently run with the default.
+// (reduced_mode is the exception: Episode applies it with semsafe_filter_set_reduced_mode.)
+semsafe_filter_settings_t to_c_settings(const FilterSettings& s, const Environment& env);
+
+// The C++ view of the C ABI diagnostics the Episode and the harness read (semsafe_diagnostics_t).
+struct FilterDiagnostics {
+  int step_status = SEMSAFE_ERR_WRONG_STATE;  // semsafe_status_t of the last semsafe_filter_step
+  FilterOutcome outcome = FilterOutcome::kNominal;
+  std::array<double, kNumBarrierCategories> h_min{};
+  int rows = 0, active_rows = 0;
+  double slack_max = 0.0, slack_sum = 0.0;
+  int qp_status = 0, qp_iterations = 0;
+  double compute_time_s = 0.0, correction_norm = 0.0;
+  bool scene_stale = false;
+  std::uint64_t scene_sequence = 0;
+  int semantic_rows = 0, semantic_rows_dropped = 0;
+  bool reduced_mode = false;
+};
 
 // A time step violates a category when its smallest barrier value is below −kViolationTolerance
 // (m, rad or rad/s): the measurement tolerance of a sampled-data loop.
@@ -93,13 +148,16 @@ struct EpisodeStats {
   double start_distance_m = 0.0;  // Σ over active arms of |TCP − goal| at the start
   double final_distance_m = 0.0;  // max over active arms of |TCP − goal| at the end
   bool task_completed = false;    // every active arm within kGoalTolerance of its goal
+  // FNV-1a (64 bit) over the bytes of every command sent to the plant, in order: two builds, or the
+  // C++ and the C ABI path, filter bit-identically when their digests agree.
+  std::uint64_t command_digest = 14695981039346656037ull;
   double pct(int category) const noexcept { return steps ? 100.0 * violating[static_cast<std::size_t>(category)] / steps : 0.0; }
 };
 
 class Episode {
  public:
   // `scene_max_age_s`: the filter's scene is stale after this age (the judge never goes stale).
-  Episode(const Cell& cell, const Scenario& scenario, FilterLevel level, FilterMode mode, double scene_max_age_s = 1e9,
+  Episode(const CellFile& cell, const Scenario& scenario, FilterLevel level, FilterMode mode, double scene_max_age_s = 1e9,
           FilterSettings settings = {});
   Episode(const Episode&) = delete;
   ~Episode();
@@ -110,22 +168,30 @@ class Episode {
   bool done() const noexcept { return k_ >= total_steps_ || failed_; }
 
   // One control step in three parts (allocation-free): read the plant state and set the nominal
-  // targets; the filter step (the part a harness times); judge, bookkeeping, command to the plant,
-  // plant integration.
+  // targets; the filter step (the part a harness times: exactly one semsafe_filter_step call);
+  // diagnostics (semsafe_filter_get_diagnostics), judge, bookkeeping, command to the plant, plant
+  // integration.
   void prepare() noexcept;
-  StepStatus filter_step() noexcept;
+  StepStatus filter_step() noexcept {
+    c_status_ = semsafe_filter_step(filter_.get(), q_.data(), qd_.data(), n_, &c_nominal_, cmd_.data(), n_);
+    return c_status_ == SEMSAFE_OK ? StepStatus::kOk : StepStatus::kInvalidInput;
+  }
   void finish() noexcept;
   // prepare + filter_step + finish.
   void step() noexcept;
 
-  // Semantic side (single writer of both buffers): re-publishes the scene with fresh stamps — the
-  // judge's with the reference rules, the filter's with `filter_rules` (a tightened variant, or the
-  // reference when null). Allocates (semantic side); may throw semsafe::Error.
+  // Semantic side (single writer of both scenes): re-publishes the scene with fresh stamps — the
+  // judge's with the reference rules, the filter's (semsafe_scene_set_json) with `filter_rules` (a
+  // tightened variant, or the reference when null). Allocates (semantic side); may throw
+  // semsafe::Error (the C ABI's message when the C scene rejects the publication).
   void publish_update(const semantics::MergedRules* filter_rules = nullptr);
 
-  const CellFilter& filter() const noexcept { return filter_; }
-  const Diagnostics& filter_diagnostics() const noexcept { return filter_.diagnostics(); }
+  // The filter under test (C ABI handle, owned by the Episode) and its last step's diagnostics.
+  const semsafe_filter_t* filter() const noexcept { return filter_.get(); }
+  const FilterDiagnostics& filter_diagnostics() const noexcept { return diag_; }
   const Diagnostics& judge_diagnostics() const noexcept { return judge_.diagnostics(); }
+  // The cell's collision bodies (the judge's, built from the same cell as the filter under test).
+  const std::vector<CollisionBody>& bodies() const noexcept { return judge_.bodies(); }
   const Scenario& scenario() const noexcept { return scenario_; }
   FilterMode mode() const noexcept { return mode_; }
   const sim::CellSimulator& plant() const noexcept { return plant_; }
@@ -134,23 +200,38 @@ class Episode {
 
  private:
   Vec3 tcp_position(int arm) const noexcept;
+  std::string rules_json(const semantics::MergedRules& rules) const;
   const Scenario& scenario_;
   FilterLevel level_;
   FilterMode mode_;
-  semantics::SceneBuffer filter_buffer_, judge_buffer_;
-  CellFilter filter_, judge_;
-  std::array<int, kNumBarrierCategories> worst_index_{};  // row index of the last h_min in the judge
+  double period_s_ = 0.002;
+  semantics::RuleContext rule_context_;  // the cell's arm and link names, for the rules JSON
+  struct FilterDelete {
+    void operator()(semsafe_filter_t* f) const noexcept { semsafe_filter_destroy(f); }
+  };
+  struct SceneDelete {
+    void operator()(semsafe_scene_t* s) const noexcept { semsafe_scene_destroy(s); }
+  };
+  std::unique_ptr<semsafe_filter_t, FilterDelete> filter_;  // the filter under test
+  std::unique_ptr<semsafe_scene_t, SceneDelete> scene_;     // its scene (attached in Sem-CBF mode)
+  semantics::SceneBuffer judge_buffer_;
+  CellFilter judge_;
   sim::CellSimulator plant_;
-  Eigen::VectorXd q_, qd_, cmd_, judge_cmd_;
-  Nominal nominal_;
+  std::size_t n_ = 0;
+  Eigen::VectorXd q_, qd_, cmd_, nominal_cmd_, judge_cmd_;
+  Nominal nominal_;  // the judge's nominal (the same targets as c_targets_)
+  std::array<semsafe_task_target_t, 2> c_targets_{};
+  semsafe_nominal_t c_nominal_{};
+  semsafe_status_t c_status_ = SEMSAFE_ERR_WRONG_STATE;
+  semsafe_diagnostics_t c_diag_{};
+  FilterDiagnostics diag_;
   Mat3 down_;
   int total_steps_ = 0, k_ = 0;
   bool failed_ = false;
-  StepStatus last_status_ = StepStatus::kOk;
   EpisodeStats st_;
 };
 
 // Runs one whole episode (no timing) and returns its statistics.
-EpisodeStats run_episode(const Cell& cell, const Scenario& scenario, FilterLevel level, FilterMode mode);
+EpisodeStats run_episode(const CellFile& cell, const Scenario& scenario, FilterLevel level, FilterMode mode);
 
 }  // namespace semsafe::conformance

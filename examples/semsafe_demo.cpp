@@ -1,6 +1,8 @@
 // semsafe-demo: the paper's Table 4 reproduction on the built-in simulator — the dual-arm cell in
 // closed loop, without a filter, with the geometry-only filter (Geo-CBF) and with the semantic
-// filter (Sem-CBF), in the three Table 4 scenes.
+// filter (Sem-CBF), in the three Table 4 scenes. The filters run through the C ABI of the shared
+// library (capi/semsafe.h, as vendors link it; conformance/scenario.hpp Episode), the judge and the
+// simulator through the C++ core.
 //
 //   semsafe-demo [--cell models/cells/dual_ur.json] [--scene NAME|FILE] [--seconds 6]
 //                [--level torque|velocity|both] [--trace FILE.csv]
@@ -53,7 +55,7 @@ void write_trace(std::ofstream& f, const std::string& scene, const Episode& e) {
   f << scene << ',' << t << ",h,-1";
   for (int c = 0; c < kNumBarrierCategories; ++c) f << ',' << std::min(d.h_min[static_cast<std::size_t>(c)], 1e9);
   f << '\n';
-  for (const CollisionBody& b : e.filter().bodies()) {
+  for (const CollisionBody& b : e.bodies()) {
     const Data& data = e.plant().data(b.arm);
     const Vec3 pa = data.R[static_cast<std::size_t>(b.link)] * b.shape.a + data.p[static_cast<std::size_t>(b.link)];
     const Vec3 pb = data.R[static_cast<std::size_t>(b.link)] * b.shape.b + data.p[static_cast<std::size_t>(b.link)];
@@ -66,7 +68,7 @@ void write_trace(std::ofstream& f, const std::string& scene, const Episode& e) {
   }
 }
 
-RunResult run(const Cell& cell, const conformance::Scenario& sc, FilterLevel level, FilterMode mode, std::ofstream* trace) {
+RunResult run(const conformance::CellFile& cell, const conformance::Scenario& sc, FilterLevel level, FilterMode mode, std::ofstream* trace) {
   const std::string trace_label = sc.name + "/" + conformance::mode_name(mode);
   Episode e(cell, sc, level, mode);
   RunResult out;
@@ -103,6 +105,8 @@ int main(int argc, char** argv) {
   std::string cell_path = shipped_models_dir() + "/cells/dual_ur.json";
   std::string scene_arg, trace_path;
   double seconds = 6.0;
+  bool digest = false;
+  int random_episodes = 0;
   std::string level = "both";
   for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--cell") && i + 1 < argc) cell_path = argv[++i];
@@ -110,14 +114,19 @@ int main(int argc, char** argv) {
     else if (!std::strcmp(argv[i], "--seconds") && i + 1 < argc) seconds = std::atof(argv[++i]);
     else if (!std::strcmp(argv[i], "--level") && i + 1 < argc) level = argv[++i];
     else if (!std::strcmp(argv[i], "--trace") && i + 1 < argc) trace_path = argv[++i];
+    else if (!std::strcmp(argv[i], "--digest")) digest = true;
+    else if (!std::strcmp(argv[i], "--random") && i + 1 < argc) random_episodes = std::atoi(argv[++i]);
     else {
       std::printf("usage: semsafe-demo [--cell file] [--scene table4_containers|table4_electronics|table4_fragile|file.json] [--seconds s]\n"
-                  "                    [--level torque|velocity|both] [--trace file.csv]\n");
+                  "                    [--level torque|velocity|both] [--trace file.csv] [--digest] [--random N]\n"
+                  "  --digest    print each run's command-stream digest (FNV-1a over every command sent to the plant)\n"
+                  "  --random N  also run the first N seeded random conformance episodes (Sem-CBF, each level)\n");
       return std::strcmp(argv[i], "--help") ? 2 : 0;
     }
   }
-  if (!(seconds > 0.0) || seconds > 3600.0 || (level != "both" && level != "torque" && level != "velocity")) {
-    std::fprintf(stderr, "semsafe-demo: bad arguments (--seconds in (0, 3600], --level torque|velocity|both)\n");
+  if (!(seconds > 0.0) || seconds > 3600.0 || (level != "both" && level != "torque" && level != "velocity") || random_episodes < 0 ||
+      random_episodes > 10000) {
+    std::fprintf(stderr, "semsafe-demo: bad arguments (--seconds in (0, 3600], --level torque|velocity|both, --random in [0, 10000])\n");
     return 2;
   }
   std::vector<std::string> scenes = conformance::table4_names();
@@ -133,7 +142,7 @@ int main(int argc, char** argv) {
   }
   bool failed = false;
   try {
-    const Cell cell = Cell::from_json_file(cell_path);
+    const conformance::CellFile cell(cell_path);  // the C++ Cell and the C ABI handle the filters are made from
     std::ofstream trace;
     if (!trace_path.empty()) {
       trace.open(trace_path);
@@ -143,9 +152,9 @@ int main(int argc, char** argv) {
       trace << "scene,t_s,kind,arm,v1,v2,v3,v4,v5,v6,v7\n";
     }
     std::printf("semsafe %s demo — paper Table 4 on the built-in simulator: cell '%s', %.1f s per run at 500 Hz (RK4, 4 kHz)\n",
-                SEMSAFE_VERSION_STRING, cell.name.c_str(), seconds);
+                SEMSAFE_VERSION_STRING, cell.cell().name.c_str(), seconds);
     for (const std::string& name : scenes) {
-      const conformance::Scenario sc = conformance::table4_scenario(cell, name, seconds);
+      const conformance::Scenario sc = conformance::table4_scenario(cell.cell(), name, seconds);
       std::printf("\n scene %s: %s\n", name.c_str(), sc.description.c_str());
       std::printf("  %-20s %-27s | %-35s | %-16s | %-10s | %s\n", "run", "% of time steps violating", "min h [m, rad, rad/s]", "filter activity",
                   "task", "step µs");
@@ -160,6 +169,7 @@ int main(int argc, char** argv) {
           const RunResult r = run(cell, sc, lv, m, (torque && m != FilterMode::kGeo && trace.is_open()) ? &trace : nullptr);
           std::snprintf(label, sizeof label, "%s, %s", ln, conformance::mode_name(m));
           report(label, r, m != FilterMode::kNone);
+          if (digest) std::printf("  %-20s digest %016llx\n", "", static_cast<unsigned long long>(r.stats.command_digest));
           // Geo-CBF must keep the geometric categories; Sem-CBF every category
           for (int c = 0; c < kNumBarrierCategories; ++c) {
             const bool bad = r.stats.violating[static_cast<std::size_t>(c)] > 0 || r.stats.invalid > 0;
@@ -167,6 +177,18 @@ int main(int argc, char** argv) {
             if (m == FilterMode::kGeo && c != static_cast<int>(BarrierCategory::kSemantic)) failed = failed || bad;
           }
         }
+      }
+    }
+    for (int k = 0; k < random_episodes; ++k) {
+      const conformance::Scenario sc = conformance::random_scenario(cell.cell(), static_cast<std::uint64_t>(1 + k));
+      for (const FilterLevel lv : {FilterLevel::kVelocity, FilterLevel::kTorque}) {
+        const bool torque = lv == FilterLevel::kTorque;
+        if ((torque && level == "velocity") || (!torque && level == "torque")) continue;
+        const RunResult r = run(cell, sc, lv, FilterMode::kSem, nullptr);
+        char label[64];
+        std::snprintf(label, sizeof label, "%s %s", sc.name.c_str(), torque ? "torque" : "velocity");
+        report(label, r, true);
+        if (digest) std::printf("  %-20s digest %016llx\n", "", static_cast<unsigned long long>(r.stats.command_digest));
       }
     }
     std::printf("\n  (violating: h < -1e-4 m / rad / rad/s in that category, judged with the full scene on the executed trajectory;\n"

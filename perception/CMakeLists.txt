@@ -1,4 +1,4 @@
-# perception/ — RGB-D reference client (issue 9): library semsafe_perception + CLI semsafe-perceive.
+# perception/ — RGB-D reference client: library semsafe_perception + CLI semsafe-perceive.
 find_package(PNG REQUIRED)
 
 add_library(semsafe_perception STATIC
@@ -6,7 +6,7 @@ add_library(semsafe_perception STATIC
 add_library(semsafe::perception ALIAS semsafe_perception)
 target_include_directories(semsafe_perception PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(semsafe_perception PUBLIC semsafe::core PRIVATE PNG::PNG nlohmann_json::nlohmann_json)
-target_compile_definitions(semsafe_perception PRIVATE SEMSAFE_PERCEPTION_MODEL_DIR="${CMAKE_CURRENT_SOURCE_DIR}/model")
+set_source_files_properties(src/io.cpp PROPERTIES COMPILE_DEFINITIONS "SEMSAFE_PERCEPTION_MODEL_DIR=\"${CMAKE_CURRENT_SOURCE_DIR}/model\"")
 target_compile_options(semsafe_perception PRIVATE ${SEMSAFE_WARNING_FLAGS})
 
 # Optional peer depth renderer (render_depth_mujoco): Debian's MuJoCo 2.2 through a headless EGL

@@ -13,15 +13,18 @@ else()
   set(SEMSAFE_SANITIZED_TESTS OFF)
 endif()
 
-# The allocation counter: a malloc/operator-new interposer normally; under AddressSanitizer (which
-# owns malloc and operator new) the same interface counts through the sanitizer's allocation hooks
-# (support/alloc_counter_sanitizer.cpp), so every zero-allocation test also runs in the ASan build.
-if(SEMSAFE_SANITIZED_TESTS)
-  set(SEMSAFE_ALLOC_COUNTER_SOURCE ${CMAKE_CURRENT_SOURCE_DIR}/support/alloc_counter_sanitizer.cpp)
-else()
-  set(SEMSAFE_ALLOC_COUNTER_SOURCE ${CMAKE_CURRENT_SOURCE_DIR}/support/alloc_counter.cpp)
+# The allocation counter (support/alloc_counter.hpp): the one of semsafe-conformance, library
+# semsafe_alloc_counter (conformance/CMakeLists.txt) — a malloc/operator-new interposer normally;
+# under AddressSanitizer (the same sanitize=address test as SEMSAFE_SANITIZED_TESTS) the same
+# interface counts through the sanitizer's allocation hooks, so every zero-allocation test also runs
+# in the ASan build. SEMSAFE_ALLOC_COUNTER_SOURCE: its source, for executables that compile it in
+# (tests/capi/capi_test, which links only the shared library).
+if(NOT TARGET semsafe_alloc_counter)
+  message(FATAL_ERROR "tests: semsafe_alloc_counter (conformance/CMakeLists.txt) is needed by the allocation tests")
 endif()
-add_library(semsafe_test_support STATIC ${SEMSAFE_ALLOC_COUNTER_SOURCE} support/test_paths.cpp)
+get_target_property(SEMSAFE_ALLOC_COUNTER_SOURCE semsafe_alloc_counter SOURCES)
+add_library(semsafe_test_support STATIC support/paths.cpp)
+target_link_libraries(semsafe_test_support PUBLIC semsafe_alloc_counter)
 if(SEMSAFE_SANITIZED_TESTS)
   # statistical tests (hundreds of closed-loop episodes) run a tenth of their episodes under the
   # sanitizers, which check memory and UB, not statistics (ASan+UBSan run them ~15× slower);
@@ -29,9 +32,10 @@ if(SEMSAFE_SANITIZED_TESTS)
   target_compile_definitions(semsafe_test_support PUBLIC SEMSAFE_SANITIZER_BUILD=1)
 endif()
 target_include_directories(semsafe_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/support)
-target_compile_definitions(semsafe_test_support PUBLIC
-  SEMSAFE_TEST_MODELS_DIR="${PROJECT_SOURCE_DIR}/models"
-  SEMSAFE_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data")
+# the paths only in paths.cpp (model_path(), data_path()): the other objects' command lines
+# stay the same across checkouts
+set_source_files_properties(support/paths.cpp PROPERTIES COMPILE_DEFINITIONS
+  "SEMSAFE_TEST_MODELS_DIR=\"${PROJECT_SOURCE_DIR}/models\";SEMSAFE_TEST_DATA_DIR=\"${CMAKE_CURRENT_SOURCE_DIR}/data\"")
 target_link_libraries(semsafe_test_support PUBLIC semsafe::core)
 
 # semsafe_add_test(<name> SOURCES <files...> [LIBS <targets...>] [LABELS <labels...>])
@@ -75,6 +79,12 @@ foreach(d IN LISTS _test_dirs)
     add_subdirectory(${d})
   endif()
 endforeach()
+
+# The core's layering (cmake/modules.cmake): every #include of the core modules, and src/README.md's
+# table, against the table; needs no build.
+add_test(NAME layering COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
+  -P ${PROJECT_SOURCE_DIR}/cmake/check_layering.cmake)
+set_tests_properties(layering PROPERTIES LABELS "layering" TIMEOUT 60)
 
 # The main job's demo, short: every filtered run must keep every constraint (exit status 0).
 add_test(NAME demo_smoke COMMAND semsafe-demo --cell ${PROJECT_SOURCE_DIR}/models/cells/dual_ur.json --seconds 2)

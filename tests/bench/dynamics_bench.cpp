@@ -12,7 +12,7 @@
 
 #include "kdl_chain.hpp"
 #include "semsafe/dynamics.hpp"
-#include "test_paths.hpp"
+#include "paths.hpp"
 
 namespace {
 

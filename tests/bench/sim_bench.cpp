@@ -4,7 +4,7 @@
 #include <benchmark/benchmark.h>
 
 #include "semsafe/sim.hpp"
-#include "test_paths.hpp"
+#include "paths.hpp"
 
 namespace {
 

@@ -1,31 +1,31 @@
 # Tests of the C ABI (capi/semsafe.h) through the shared library libsemsafe.so, not the core:
-#   test_capi_c        C99 program: the header's bad-input table, torque closed loop (filter + sim)
-#   test_capi          gtest: zero allocations through the ABI, struct_size versioning, velocity loop, ...
+#   capi_c_test        C99 program: the header's bad-input table, torque closed loop (filter + sim)
+#   capi_test          gtest: zero allocations through the ABI, struct_size versioning, velocity loop, ...
 #   capi_exports       nm -D: only semsafe_* symbols exported, and every SEMSAFE_API function of the header
 #   capi_abi           abidiff against the baseline capi/semsafe.abi (fails on an incompatible change)
 #   python_binding     pytest of bindings/python against this build's library (skipped without pytest)
 set(_models ${PROJECT_SOURCE_DIR}/models)
 
-add_executable(test_capi_c test_capi_c.c)
-set_target_properties(test_capi_c PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
-target_compile_options(test_capi_c PRIVATE ${SEMSAFE_WARNING_FLAGS})
-target_compile_definitions(test_capi_c PRIVATE SEMSAFE_TEST_MODELS_DIR="${_models}")
-target_link_libraries(test_capi_c PRIVATE semsafe m)
-add_test(NAME test_capi_c COMMAND test_capi_c)
-set_tests_properties(test_capi_c PROPERTIES LABELS "capi" TIMEOUT 600)
+add_executable(capi_c_test capi_c_test.c)
+set_target_properties(capi_c_test PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
+target_compile_options(capi_c_test PRIVATE ${SEMSAFE_WARNING_FLAGS})
+target_compile_definitions(capi_c_test PRIVATE SEMSAFE_TEST_MODELS_DIR="${_models}")
+target_link_libraries(capi_c_test PRIVATE semsafe m)
+add_test(NAME capi_c_test COMMAND capi_c_test)
+set_tests_properties(capi_c_test PROPERTIES LABELS "capi" TIMEOUT 600)
 
 # The malloc interposer is linked into the executable so that it also counts what libsemsafe.so
 # allocates (its malloc calls resolve to the executable's definitions).
 # Under AddressSanitizer the sanitizer-hook counter is used instead (tests/CMakeLists.txt).
-add_executable(test_capi test_capi.cpp ${SEMSAFE_ALLOC_COUNTER_SOURCE})
-target_include_directories(test_capi PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
-target_compile_options(test_capi PRIVATE ${SEMSAFE_WARNING_FLAGS})
-target_compile_definitions(test_capi PRIVATE SEMSAFE_TEST_MODELS_DIR="${_models}")
-target_link_libraries(test_capi PRIVATE semsafe GTest::gtest GTest::gtest_main)
-add_test(NAME test_capi COMMAND test_capi --gtest_brief=1)
-set_tests_properties(test_capi PROPERTIES LABELS "capi" TIMEOUT 600)
+add_executable(capi_test capi_test.cpp ${SEMSAFE_ALLOC_COUNTER_SOURCE})
+target_include_directories(capi_test PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
+target_compile_options(capi_test PRIVATE ${SEMSAFE_WARNING_FLAGS})
+target_compile_definitions(capi_test PRIVATE SEMSAFE_TEST_MODELS_DIR="${_models}")
+target_link_libraries(capi_test PRIVATE semsafe GTest::gtest GTest::gtest_main)
+add_test(NAME capi_test COMMAND capi_test --gtest_brief=1)
+set_tests_properties(capi_test PROPERTIES LABELS "capi" TIMEOUT 600)
 # sanitizer builds: known leaks of external libraries (tests/capi/lsan.supp); ignored otherwise
-set_tests_properties(test_capi test_capi_c PROPERTIES ENVIRONMENT "LSAN_OPTIONS=suppressions=${CMAKE_CURRENT_SOURCE_DIR}/lsan.supp")
+set_tests_properties(capi_test capi_c_test PROPERTIES ENVIRONMENT "LSAN_OPTIONS=suppressions=${CMAKE_CURRENT_SOURCE_DIR}/lsan.supp")
 
 add_test(NAME capi_exports COMMAND ${CMAKE_COMMAND} -DLIB=$<TARGET_FILE:semsafe>
   -DHEADER=${PROJECT_SOURCE_DIR}/capi/semsafe.h -P ${CMAKE_CURRENT_SOURCE_DIR}/check_exports.cmake)

@@ -7,7 +7,7 @@
 
 #include "semsafe.h"
 #include "semsafe/filter.hpp"
-#include "test_paths.hpp"
+#include "paths.hpp"
 
 namespace {
 

@@ -57,3 +57,5 @@ set_tests_properties(conformance_quick conformance_inject_allocation conformance
   LABELS "conformance" RUN_SERIAL TRUE TIMEOUT 300)
 
 semsafe_add_test(conformance_scenario_test SOURCES scenario_test.cpp LIBS semsafe_conformance_lib LABELS conformance)
+# The Episode's filter under test (the C ABI) against a plain C++ CellFilter loop: equal command digests.
+semsafe_add_test(conformance_capi_episode_test SOURCES capi_episode_test.cpp LIBS semsafe_conformance_lib LABELS conformance)

@@ -4,17 +4,19 @@
 
 #include "scenario.hpp"
 #include "semsafe/error.hpp"
-#include "test_paths.hpp"
+#include "paths.hpp"
 
 namespace {
 
 using namespace semsafe;
 using namespace semsafe::conformance;
 
-const Cell& cell() {
-  static const Cell c = Cell::from_json_file(semsafe::testing::model_path("cells/dual_ur.json"));
+// The cell file as the C++ Cell and as the C ABI handle the Episode's filter is made from.
+const CellFile& cell_file() {
+  static const CellFile c(semsafe::testing::model_path("cells/dual_ur.json"));
   return c;
 }
+const Cell& cell() { return cell_file().cell(); }
 
 std::string fingerprint(const Scenario& s) {
   std::string f = semantics::to_json(s.scene);
@@ -84,7 +86,7 @@ TEST(Table4Scenario, ThreeScenesWithTargetsAndObstacles) {
 TEST(Episode, CountsAgreeWithARecountAndSemCbfKeepsCsem) {
   const Scenario s = table4_scenario(cell(), "table4_electronics", 3.0);
   for (const FilterMode m : {FilterMode::kNone, FilterMode::kSem}) {
-    Episode e(cell(), s, FilterLevel::kVelocity, m);
+    Episode e(cell_file(), s, FilterLevel::kVelocity, m);
     std::array<int, kNumBarrierCategories> recount{};
     int steps = 0;
     while (!e.done()) {

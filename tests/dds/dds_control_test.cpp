@@ -14,7 +14,7 @@
 #include "semsafe/dds/transport.hpp"
 #include "semsafe/model.hpp"
 #include "semsafe/rules.hpp"
-#include "test_paths.hpp"
+#include "paths.hpp"
 
 using namespace semsafe;
 using namespace semsafe::dds;

@@ -1,4 +1,4 @@
-// End to end (issue 8): two semsafe-ursim (UR5e and UR10e of the dual cell), semsafe-control-node
+// End to end: two semsafe-ursim (UR5e and UR10e of the dual cell), semsafe-control-node
 // over RTDE and semsafe-semantic-node over DDS, all separate processes on loopback. A Table 4
 // episode ({laptop, electronics}: the UR5e carries a filled cup towards a target right above the
 // laptop) with the faults:

@@ -15,7 +15,7 @@
 #include "semsafe/error.hpp"
 #include "semsafe/model.hpp"
 #include "semsafe/scene_buffer.hpp"
-#include "test_paths.hpp"
+#include "paths.hpp"
 
 using namespace semsafe;
 using namespace semsafe::semantics;

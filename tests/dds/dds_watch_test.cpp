@@ -1,4 +1,4 @@
-// semsafe-semantic-node watching live scene files (issue 9): the scene and rules files are
+// semsafe-semantic-node watching live scene files: the scene and rules files are
 // rewritten while the node runs and the test reads the scene topic over DDS (loopback, a domain
 // of its own):
 //   * object changes in the scene file and rule changes in a --rules file reach the topic (new

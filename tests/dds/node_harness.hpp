@@ -19,7 +19,7 @@
 #include "semsafe/dynamics.hpp"
 #include "semsafe/filter.hpp"
 #include "semsafe/model.hpp"
-#include "test_paths.hpp"
+#include "paths.hpp"
 
 namespace semsafe::testing {
 

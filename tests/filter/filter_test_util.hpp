@@ -7,7 +7,7 @@
 #include "semsafe/dynamics.hpp"
 #include "semsafe/filter.hpp"
 #include "semsafe/sim.hpp"
-#include "test_paths.hpp"
+#include "paths.hpp"
 
 namespace semsafe::testing {
 

@@ -1,1 +1,1 @@
-semsafe_add_test(test_model SOURCES test_model.cpp LABELS model)
+semsafe_add_test(model_test SOURCES model_test.cpp LABELS model)

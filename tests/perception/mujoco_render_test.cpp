@@ -10,7 +10,7 @@
 
 #include "semsafe/error.hpp"
 #include "semsafe/perception/perception.hpp"
-#include "test_paths.hpp"
+#include "paths.hpp"
 
 using namespace semsafe;
 using namespace semsafe::perception;

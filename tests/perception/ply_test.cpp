@@ -1,4 +1,4 @@
-// Point-cloud input (issue 9: "or PLY/PCD point clouds"): a cloud written from a recorded (PNG)
+// Point-cloud input (recorded PLY/PCD point clouds): a cloud written from a recorded (PNG)
 // depth frame — PLY ascii / binary_little_endian with float and double coordinates, PCD ascii /
 // binary — read back and projected into the camera reproduces the depth and colour images bit
 // for bit and so the PNG path's detections; the projection (forward plumb_bob) inverts the pipeline's ray table
@@ -13,7 +13,7 @@
 
 #include "semsafe/error.hpp"
 #include "semsafe/perception/perception.hpp"
-#include "test_paths.hpp"
+#include "paths.hpp"
 
 using namespace semsafe;
 using namespace semsafe::perception;

@@ -1,8 +1,8 @@
 #pragma once
-// QPs shaped like the safety filter's (SPEC §3/§4): several arms of `dof` joints, P = JᵀWJ + λI
-// per arm (block diagonal), barrier rows a·x ≥ b that touch one or two arms, a handful of them
-// active at the solution, and joint-velocity bounds. `step()` changes P, A and the vectors a
-// little, like consecutive 500 Hz ticks; the sparsity pattern never changes.
+// QPs shaped like the safety filter's (docs/formulation.md, docs/constraints.md): several arms of
+// `dof` joints, P = JᵀWJ + λI per arm (block diagonal), barrier rows a·x ≥ b that touch one or two
+// arms, a handful of them active at the solution, and joint-velocity bounds. `step()` changes P, A
+// and the vectors a little, like consecutive 500 Hz ticks; the sparsity pattern never changes.
 #include <Eigen/Dense>
 #include <Eigen/SparseCore>
 

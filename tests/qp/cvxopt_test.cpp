@@ -6,6 +6,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "paths.hpp"
 #include "qp_test_util.hpp"
 #include "semsafe/qp_sparse.hpp"
 
@@ -29,7 +30,7 @@ VectorXd read_line(std::istream& in) {
 }
 
 std::vector<Saved> load() {
-  std::ifstream in(std::string(SEMSAFE_TEST_DATA_DIR) + "/qp/cvxopt_problems.txt");
+  std::ifstream in(semsafe::testing::data_path("qp/cvxopt_problems.txt"));
   EXPECT_TRUE(in.good());
   std::string word;
   int count = 0;

@@ -4,6 +4,7 @@
 
 #include <fstream>
 
+#include "paths.hpp"
 #include "alloc_counter.hpp"
 #include "qp_test_util.hpp"
 #include "semsafe/error.hpp"
@@ -311,7 +312,7 @@ TEST(DenseQp, InfeasibleProblemsGiveCertificates) {
 // violation test by ‖(x, t)‖∞, so a slack of 2e23 hid a 21 N·m bound violation and the problem was
 // reported solved. It must be infeasible with a valid Farkas certificate over the hard rows.
 TEST(DenseQp, SoftProblemWithConflictingHardPartIsInfeasible) {
-  std::ifstream in(std::string(SEMSAFE_TEST_DATA_DIR) + "/qp/soft_torque_hard_rows_conflict.txt");
+  std::ifstream in(semsafe::testing::data_path("qp/soft_torque_hard_rows_conflict.txt"));
   ASSERT_TRUE(in.good());
   int n = 0, m = 0, soft = 0;
   in >> n >> m >> soft;

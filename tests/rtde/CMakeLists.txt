@@ -3,11 +3,11 @@
 if(NOT TARGET semsafe_rtde)
   return()
 endif()
-semsafe_add_test(test_rtde_protocol SOURCES test_protocol.cpp LIBS semsafe::rtde LABELS rtde)
-semsafe_add_test(test_rtde_client SOURCES test_client.cpp LIBS semsafe::rtde LABELS rtde)
-semsafe_add_test(test_rtde_arm SOURCES test_arm.cpp LIBS semsafe::rtde LABELS rtde)
-target_compile_definitions(test_rtde_arm PRIVATE SEMSAFE_URSIM_EXE="$<TARGET_FILE:semsafe-ursim>")
-add_dependencies(test_rtde_arm semsafe-ursim)
-add_test(NAME test_rtde_python_peer
+semsafe_add_test(rtde_protocol_test SOURCES rtde_protocol_test.cpp LIBS semsafe::rtde LABELS rtde)
+semsafe_add_test(rtde_client_test SOURCES rtde_client_test.cpp LIBS semsafe::rtde LABELS rtde)
+semsafe_add_test(rtde_arm_test SOURCES rtde_arm_test.cpp LIBS semsafe::rtde LABELS rtde)
+target_compile_definitions(rtde_arm_test PRIVATE SEMSAFE_URSIM_EXE="$<TARGET_FILE:semsafe-ursim>")
+add_dependencies(rtde_arm_test semsafe-ursim)
+add_test(NAME rtde_python_peer_test
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/rtde_peer.py --ursim $<TARGET_FILE:semsafe-ursim>)
-set_tests_properties(test_rtde_python_peer PROPERTIES LABELS rtde TIMEOUT 120)
+set_tests_properties(rtde_python_peer_test PROPERTIES LABELS rtde TIMEOUT 120)

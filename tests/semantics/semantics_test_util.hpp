@@ -8,7 +8,7 @@
 #include "semsafe/model.hpp"
 #include "semsafe/rules.hpp"
 #include "semsafe/scene.hpp"
-#include "test_paths.hpp"
+#include "paths.hpp"
 
 namespace semsafe::testing {
 

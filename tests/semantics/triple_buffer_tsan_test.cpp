@@ -7,7 +7,7 @@
 #include <cstdio>
 #include <thread>
 
-#include "semsafe/triple_buffer.hpp"
+#include "semsafe/util/triple_buffer.hpp"
 
 namespace {
 struct Payload {

@@ -20,7 +20,7 @@
 #include "mjcf.hpp"
 #include "semsafe/dynamics.hpp"
 #include "semsafe/sim.hpp"
-#include "test_paths.hpp"
+#include "paths.hpp"
 
 namespace {
 

@@ -11,7 +11,7 @@
 #include "semsafe/dynamics.hpp"
 #include "semsafe/model.hpp"
 #include "semsafe/sim.hpp"
-#include "test_paths.hpp"
+#include "paths.hpp"
 
 namespace {
 
@@ -651,6 +651,58 @@ TEST(CellSimulator, StepAndCommandsAllocateNothing) {
     EXPECT_EQ(allocs, 0u) << (integ == Integrator::kRk4 ? "RK4" : "semi-implicit Euler");
     EXPECT_TRUE(sim.q(0).allFinite() && torque_sim.q(1).allFinite());
   }
+}
+
+}  // namespace
+
+namespace {
+
+// The stacked state and command API against the per-arm API on a twin simulator: the same state
+// in, the same trajectory out, bit for bit; the layout matches the cell's models.
+TEST(Stacked, MatchesThePerArmApi) {
+  CellSimulator a(cell()), b(cell());
+  const semsafe::JointLayout& L = a.layout();
+  ASSERT_EQ(L.arms(), 2);
+  ASSERT_EQ(L.dof(), 12);
+  for (int arm = 0; arm < 2; ++arm) {
+    EXPECT_EQ(L.offset(arm), 6 * arm);
+    EXPECT_EQ(L.dof(arm), cell().robots[static_cast<std::size_t>(arm)].model.dof());
+    for (int j = 0; j < 6; ++j) {
+      const auto& lim = cell().robots[static_cast<std::size_t>(arm)].model.link(j).limits;
+      EXPECT_EQ(L.position_max()[6 * arm + j], lim.position_max);
+      EXPECT_EQ(L.torque_max()[6 * arm + j], lim.torque_max);
+      EXPECT_EQ(L.arm_of(6 * arm + j), arm);
+    }
+  }
+  VectorXd q(12), qd(12);
+  q << posture(0), posture(1);
+  qd = VectorXd::LinSpaced(12, -0.3, 0.4);
+  ASSERT_EQ(a.set_state(q, qd), Status::kOk);
+  for (int arm = 0; arm < 2; ++arm) ASSERT_EQ(b.set_state(arm, q.segment(6 * arm, 6), qd.segment(6 * arm, 6)), Status::kOk);
+  VectorXd u = VectorXd::LinSpaced(12, -5.0, 5.0);
+  for (int k = 0; k < 20; ++k) {
+    ASSERT_EQ(a.set_command(u), Status::kOk);
+    for (int arm = 0; arm < 2; ++arm) ASSERT_EQ(b.set_torque(arm, u.segment(6 * arm, 6)), Status::kOk);
+    a.step(0.002);
+    b.step(0.002);
+  }
+  VectorXd qa(12), qda(12);
+  a.get_state(qa, qda);
+  for (int arm = 0; arm < 2; ++arm) {
+    EXPECT_EQ(qa.segment(6 * arm, 6), b.q(arm));
+    EXPECT_EQ(qda.segment(6 * arm, 6), b.qd(arm));
+  }
+  // bad stacked input changes nothing
+  VectorXd bad = q;
+  bad[7] = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_EQ(a.set_state(bad, qd), Status::kNotFinite);
+  bad[7] = L.position_max()[7] + 0.1;
+  EXPECT_EQ(a.set_state(bad, qd), Status::kOutOfRange);
+  EXPECT_EQ(a.set_state(q.head(6), qd.head(6)), Status::kSizeMismatch);
+  EXPECT_EQ(a.set_command(u.head(6)), Status::kSizeMismatch);
+  VectorXd qa2(12), qda2(12);
+  a.get_state(qa2, qda2);
+  EXPECT_EQ(qa2, qa);
 }
 
 }  // namespace

@@ -1,6 +1,6 @@
 # tests/vla — the GF-VLA reference client (label "vla").
-semsafe_add_test(test_vla_planner SOURCES test_planner.cpp LIBS semsafe_vla nlohmann_json::nlohmann_json LABELS vla)
-target_compile_definitions(test_vla_planner PRIVATE
+semsafe_add_test(vla_planner_test SOURCES vla_planner_test.cpp LIBS semsafe_vla nlohmann_json::nlohmann_json LABELS vla)
+target_compile_definitions(vla_planner_test PRIVATE
   SEMSAFE_VLA_WEIGHTS="${PROJECT_SOURCE_DIR}/vla/weights/planner.json"
   SEMSAFE_VLA_FIXTURE="${CMAKE_CURRENT_SOURCE_DIR}/data/planner_fixture.json")
 

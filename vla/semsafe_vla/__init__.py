@@ -1,4 +1,4 @@
-"""semsafe_vla — the GF-VLA reference planner of semsafe (issue 10).
+"""semsafe_vla — the GF-VLA reference planner of semsafe.
 
 Synthetic demonstrations (tasks) → information-theoretic cues (cues) → temporal scene graph
 (graph) → language-conditioned transformer (model, train) → behaviour tree, per-arm waypoints,

@@ -370,9 +370,8 @@ json run_direct(const Cell& cell, Plan& P, const std::string& mode, const std::s
   Eigen::VectorXd q(n), qd = Eigen::VectorXd::Zero(n), cmd(n), jcmd(n);
   if (static_cast<int>(P.home.size()) != n) throw std::runtime_error(P.path + ": home must have " + std::to_string(n) + " joint values");
   for (int i = 0; i < n; ++i) q(i) = P.home[static_cast<std::size_t>(i)];
+  if (plant.set_state(q, qd) != sim::Status::kOk) throw std::runtime_error(P.path + ": home is outside the joint ranges");
   for (int a = 0; a < arms; ++a) {
-    const int off = f.arm_offset(a), d = plant.dof(a);
-    plant.set_state(a, q.segment(off, d), qd.segment(off, d));
     plant.set_mode(a, level == FilterLevel::kTorque ? sim::ActuationMode::kTorque : sim::ActuationMode::kVelocity);
     plant.set_velocity_bandwidth(a, 500.0);
   }
@@ -393,10 +392,7 @@ json run_direct(const Cell& cell, Plan& P, const std::string& mode, const std::s
   while (!R.finished()) {
     R.advance(dt);
     for (int a = 0; a < arms; ++a) nom.targets[static_cast<std::size_t>(a)] = {true, R.setpoint(a), R.rotation(a), Vec3::Zero(), Vec3::Zero()};
-    for (int a = 0; a < arms; ++a) {
-      q.segment(f.arm_offset(a), plant.dof(a)) = plant.q(a);
-      qd.segment(f.arm_offset(a), plant.dof(a)) = plant.qd(a);
-    }
+    plant.get_state(q, qd);
     // A joint beyond its position range (possible only without the filter: the plant has no hard
     // stops here) is a C_lim violation the filter would refuse as input: record it and stop.
     bool out_of_range = false;
@@ -418,10 +414,7 @@ json run_direct(const Cell& cell, Plan& P, const std::string& mode, const std::s
     judge.step(q, qd, nom, jcmd);
     J.record(judge);
     const Eigen::VectorXd& u = mode == "none" ? f.nominal_command() : cmd;
-    for (int a = 0; a < arms; ++a) {
-      if (level == FilterLevel::kTorque) plant.set_torque(a, u.segment(f.arm_offset(a), plant.dof(a)));
-      else plant.set_velocity_command(a, u.segment(f.arm_offset(a), plant.dof(a)));
-    }
+    plant.set_command(u);  // torque or velocity, by the arms' actuation mode (set from the level)
     plant.step(dt);
     ++steps;
     for (int a = 0; a < arms; ++a) tcp[static_cast<std::size_t>(a)] = plant.tcp_pose(a);

@@ -1,5 +1,5 @@
 #pragma once
-// semsafe::perception — reference RGB-D perception client (issue 9).
+// semsafe::perception — reference RGB-D perception client.
 //
 //   frames (rendered or recorded) ─► per-camera point cloud ─► world (cell) frame ─► fusion
 //   ─► robot self-point removal (link capsules at the measured joint state, held objects)
@@ -11,9 +11,9 @@
 // Camera frames are ROS optical frames: +z forward, +x right, +y down. Depth is metric along +z
 // ("z-depth", as RGB-D drivers publish it); 0 or NaN = no measurement.
 // Set-up code allocates and throws semsafe::Error; Perceiver::process allocates nothing in its
-// point stages (Perceiver::segment: measured 0) and, per detection, only inside the core's hull
-// construction (ConvexPolytope::from_half_spaces, ≈ 86 allocations); the Tracker and the Scene
-// allocate — they run at the ~5 Hz semantic rate, not in the control loop.
+// point stages (Perceiver::segment) and, per detection, only inside the core's hull construction
+// (ConvexPolytope::from_half_spaces); the Tracker and the Scene allocate — they run at the ~5 Hz
+// semantic rate, not in the control loop. Measured counts: perception/README.md, "Allocation".
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
@@ -306,8 +306,7 @@ class Perceiver {
   const std::vector<Detection>& process(std::span<const CameraView> views, std::span<const Eigen::VectorXd> q);
   // Stages 1–4 of process() alone (points → fusion → self-point removal → table → clusters):
   // returns the number of kept clusters and fills stats() up to t_segment_ms. Same errors as
-  // process(). Allocates nothing (every buffer is sized at construction; measured with the
-  // allocation counter, tests/perception/alloc_test.cpp).
+  // process(). Allocates nothing (every buffer is sized at construction).
   int segment(std::span<const CameraView> views, std::span<const Eigen::VectorXd> q);
   const FrameStats& stats() const noexcept;
   const std::vector<CameraInfo>& cameras() const noexcept;

@@ -21,7 +21,7 @@
 #include <Eigen/Geometry>
 #include "semsafe/rtde/client.hpp"
 #include "semsafe/rtde/ursim.hpp"
-#include "test_paths.hpp"
+#include "paths.hpp"
 
 using namespace semsafe::rtde;
 
@@ -66,7 +66,7 @@ TEST(RtdeClient, NegotiatesV2AndReadsTheControllerVersion) {
   EXPECT_EQ(v.minor, 19u);
   EXPECT_EQ(v.bugfix, 3u);
   EXPECT_EQ(v.build, 1234u);
-  c.send_text("hello from the test", "test_rtde_client", MessageLevel::kInfo);
+  c.send_text("hello from the test", "rtde_client_test", MessageLevel::kInfo);
   EXPECT_TRUE(wait_for([&] { return s.sim.stats().text_messages == 1; }, 2.0));
 }
 

@@ -1380,6 +1380,6 @@ int main(int argc, char** argv) {
     fprintf(stderr, "%d check(s) failed\n", g_failures);
     return 1;
   }
-  printf("test_capi_c: all checks passed\n");
+  printf("capi_c_test: all checks passed\n");
   return 0;
 }

@@ -54,9 +54,9 @@ semsafe_environment_t environment(semsafe_obstacle_t* obs, semsafe_moving_sphere
 
 class Levels : public ::testing::TestWithParam<semsafe_filter_level_t> {};
 
-// SPEC §7: the step allocates nothing — through the shared library, the C marshalling included,
-// for accepted and rejected steps (error messages are formatted into fixed buffers), diagnostics,
-// row names and the simulator calls.
+// docs/c-abi.md, [rt]: the step allocates nothing — through the shared library, the C
+// marshalling included, for accepted and rejected steps (error messages are formatted into fixed
+// buffers), diagnostics, row names and the simulator calls.
 TEST_P(Levels, RealTimeCallsAllocateNothing) {
 #ifdef SEMSAFE_NO_ALLOC_COUNTER
   GTEST_SKIP() << "SEMSAFE_NO_ALLOC_COUNTER: no allocation counter in this build";
@@ -126,7 +126,7 @@ std::string read_file(const std::string& path) {
   return ss.str();
 }
 
-// SPEC §7 with a scene attached: the filter's step (the reader) allocates nothing while a writer
+// The same with a scene attached: the filter's step (the reader) allocates nothing while a writer
 // thread keeps publishing new scenes through the C API (JSON path, explicit rules + UR-style
 // limits + the built-in rule base), and the step sees them (the sequence number advances).
 TEST_P(Levels, StepWithAttachedSceneAllocatesNothingWhileAWriterPublishes) {

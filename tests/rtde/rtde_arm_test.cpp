@@ -26,7 +26,7 @@
 #include "semsafe/rtde/arm_connection.hpp"
 #include "semsafe/rtde/ursim.hpp"
 #include "semsafe/sim.hpp"
-#include "test_paths.hpp"
+#include "paths.hpp"
 
 using namespace semsafe::rtde;
 

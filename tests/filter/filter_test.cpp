@@ -3,6 +3,8 @@
 // structure of the row set.
 #include <gtest/gtest.h>
 
+#include <type_traits>
+
 #include "alloc_counter.hpp"
 #include "filter_test_util.hpp"
 
@@ -110,7 +112,7 @@ TEST_P(BothLevels, RowSetCoversEveryCategoryWithNames) {
   Nominal nom;
   ASSERT_EQ(f.step(q, qd, nom, cmd), StepStatus::kOk);
   const Diagnostics& d = f.diagnostics();
-  EXPECT_GE(d.rows, 100);  // SPEC §11: about 100–150 rows for the dual-arm cell
+  EXPECT_GE(d.rows, 100);  // docs/realtime.md: about 100–150 rows for the dual-arm cell
   for (int c = 0; c < kNumBarrierCategories - 1; ++c) EXPECT_TRUE(std::isfinite(d.h_min[static_cast<std::size_t>(c)])) << c;
   EXPECT_GT(d.h_min[1], 0.0);  // home posture is collision-free
   EXPECT_GT(d.h_min[2], 0.0);
@@ -161,6 +163,78 @@ TEST_P(BothLevels, RejectsBadInputAndKeepsTheLastSafeCommand) {
   nom.joint_command = Eigen::VectorXd::Constant(f.dof(), std::numeric_limits<double>::infinity());
   EXPECT_EQ(f.step(q, qd, nom, cmd), StepStatus::kInvalidInput);
   EXPECT_EQ(cmd, safe);
+}
+
+// The validator names the first problem (field, index, kind, the offending value and range) in a
+// fixed order, and the step reports the same finding.
+TEST_P(BothLevels, InputCheckNamesTheFirstProblem) {
+  CellFilter f(cell(), GetParam(), {}, semsafe::testing::cell_environment());
+  const JointLayout& L = f.layout();
+  Eigen::VectorXd q = home(f), qd = Eigen::VectorXd::Zero(f.dof()), cmd(f.dof());
+  Nominal nom;
+  EXPECT_TRUE(validate_step_input(L, q, qd, nom, cmd.size()).ok());
+  Eigen::VectorXd bad = q;
+  bad[8] = L.position_max()[8] + 2e-6;  // past the 1e-6 tolerance
+  InputCheck c = validate_step_input(L, bad, qd, nom, cmd.size());
+  EXPECT_EQ(c.field, InputField::kQ);
+  EXPECT_EQ(c.problem, InputProblem::kOutOfRange);
+  EXPECT_EQ(c.index, 8);
+  EXPECT_EQ(c.value, bad[8]);
+  EXPECT_EQ(c.limit_hi, L.position_max()[8]);
+  bad[8] = L.position_max()[8] + 0.5e-6;  // inside it
+  EXPECT_TRUE(validate_step_input(L, bad, qd, nom, cmd.size()).ok());
+  Eigen::VectorXd badv = qd;
+  badv[4] = std::numeric_limits<double>::infinity();
+  bad = q;
+  bad[5] = std::numeric_limits<double>::quiet_NaN();  // a later joint: q̇_4 comes first
+  c = validate_step_input(L, bad, badv, nom, cmd.size());
+  EXPECT_EQ(c.field, InputField::kQd);
+  EXPECT_EQ(c.index, 4);
+  EXPECT_EQ(c.problem, InputProblem::kNotFinite);
+  c = validate_step_input(L, q, qd, nom, 11);
+  EXPECT_EQ(c.field, InputField::kCommand);
+  EXPECT_EQ(c.problem, InputProblem::kSize);
+  // a task target whose rotation is not a rotation (a scaled identity): rejected, as the C ABI did
+  nom.targets.assign(2, TaskTarget{});
+  nom.targets[1].active = true;
+  nom.targets[1].rotation = 1.01 * Mat3::Identity();
+  ASSERT_EQ(f.step(q, qd, nom, cmd), StepStatus::kInvalidInput);
+  EXPECT_EQ(f.input_check().field, InputField::kTargetRotation);
+  EXPECT_EQ(f.input_check().problem, InputProblem::kNotRotation);
+  EXPECT_EQ(f.input_check().index, 1);
+  EXPECT_STREQ(input_field_name(f.input_check().field), "nominal.targets.rotation");
+  EXPECT_EQ(cmd, Eigen::VectorXd::Zero(f.dof()));  // before any accepted step: the last safe command is zero
+}
+
+// A finite but absurd state whose step cannot produce a finite command is rejected by the core
+// itself: the last safe command comes back and stays the last safe command.
+TEST(TorqueFilter, NonFiniteResultIsRejectedAndKeepsTheLastSafeCommand) {
+  CellFilter f(cell(), FilterLevel::kTorque, {}, semsafe::testing::cell_environment());
+  Eigen::VectorXd q = home(f), qd = Eigen::VectorXd::Zero(f.dof()), cmd(f.dof());
+  Nominal nom;
+  ASSERT_EQ(f.step(q, qd, nom, cmd), StepStatus::kOk);
+  const Eigen::VectorXd safe = cmd;
+  EXPECT_EQ(f.last_safe_command(), safe);
+  Eigen::VectorXd fast = Eigen::VectorXd::Constant(f.dof(), 1e308);
+  ASSERT_EQ(f.step(q, fast, nom, cmd), StepStatus::kInvalidInput);
+  EXPECT_EQ(f.input_check().problem, InputProblem::kResult);
+  EXPECT_EQ(f.input_check().field, InputField::kCommand);
+  EXPECT_EQ(cmd, safe);
+  EXPECT_EQ(f.last_safe_command(), safe);
+}
+
+// Capacities are fixed at set-up: the run-time settings do not reach them.
+TEST(Filter, CapacitiesAreFixedAndGainsAreNot) {
+  FilterSettings s;
+  s.max_semantic_rows = 17;
+  s.qp_max_iterations = 123;
+  CellFilter f(cell(), FilterLevel::kVelocity, s, semsafe::testing::cell_environment());
+  EXPECT_EQ(f.capacity().max_semantic_rows, 17);
+  EXPECT_EQ(f.capacity().qp_max_iterations, 123);
+  f.settings().margin_env_m = 0.05;  // a gain: changes between steps
+  EXPECT_EQ(f.current_settings().margin_env_m, 0.05);
+  EXPECT_EQ(f.current_settings().max_semantic_rows, 17);
+  static_assert(!std::is_assignable_v<decltype((f.capacity().max_rows)), int>, "capacity() is read-only");
 }
 
 TEST_P(BothLevels, StepAllocatesNothing) {
@@ -886,7 +960,7 @@ struct Table4Case {
 
 class Table4 : public ::testing::TestWithParam<std::tuple<Table4Case, semsafe::FilterLevel>> {};
 
-// Paper Table 4 (SPEC §10): a nominal path carries the held object over the hazard. No filter and
+// Paper Table 4 (docs/evaluation.md): a nominal path carries the held object over the hazard. No filter and
 // Geo-CBF violate C_sem on a measurable share of steps; Sem-CBF on none, and it still makes
 // progress towards the target (it stops at the rule's boundary, reported by the active rows).
 TEST_P(Table4, SemCbfViolatesNothingWhereGeoCbfDoes) {

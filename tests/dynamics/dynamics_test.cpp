@@ -14,7 +14,7 @@
 #include "alloc_counter.hpp"
 #include "kdl_chain.hpp"
 #include "semsafe/dynamics.hpp"
-#include "test_paths.hpp"
+#include "paths.hpp"
 
 namespace {
 

@@ -1,4 +1,4 @@
-#include "test_paths.hpp"
+#include "paths.hpp"
 
 namespace semsafe::testing {
 std::string model_path(const std::string& relative) { return std::string(SEMSAFE_TEST_MODELS_DIR) + "/" + relative; }

@@ -10,7 +10,7 @@
 
 #include "semsafe/dynamics.hpp"
 #include "semsafe/model.hpp"
-#include "test_paths.hpp"
+#include "paths.hpp"
 
 namespace {
 
