@@ -146,9 +146,11 @@ target_compile_options(semsafe-demo PRIVATE ${SEMSAFE_WARNING_FLAGS})
 # --- components built on top of the core: transport, conformance, reference clients -----------------
 # Each folder owns its CMakeLists.txt (targets, install rules); the tests live in tests/<folder>.
 option(SEMSAFE_WITH_RTDE "Build the UR RTDE client and the UR controller simulator" ON)
-# The conformance suite is part of the product (the demo shares its scenarios): always built.
+# The conformance suite is part of the product (the demo shares its scenarios): always built, with
+# the independent judge whose figures it reports (judge/: needs Orocos KDL and FCL).
 set(SEMSAFE_WITH_CONFORMANCE ON)
-foreach(_component rtde:src/rtde dds:src/dds conformance:conformance perception:perception vla:vla)
+set(SEMSAFE_WITH_JUDGE ON)
+foreach(_component judge:judge rtde:src/rtde dds:src/dds conformance:conformance perception:perception vla:vla)
   string(REPLACE ":" ";" _pair ${_component})
   list(GET _pair 0 _key)
   list(GET _pair 1 _dir)
