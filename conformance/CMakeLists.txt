@@ -5,7 +5,7 @@
 # vendors link. The core is still needed for the simulator, the scenarios and the judge.
 add_library(semsafe_conformance_lib STATIC scenario.cpp)
 target_include_directories(semsafe_conformance_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(semsafe_conformance_lib PUBLIC semsafe::semsafe semsafe::core)
+target_link_libraries(semsafe_conformance_lib PUBLIC semsafe::semsafe semsafe::core semsafe_judge)
 target_compile_options(semsafe_conformance_lib PRIVATE ${SEMSAFE_WARNING_FLAGS})
 
 # The demo (defined at the top level) runs the same scenarios, so both agree on Table 4.

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <cstdio>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -81,6 +82,18 @@ std::string digest_hex(std::uint64_t d) {
   return b;
 }
 
+json judge_json(const JudgeStats& j) {
+  json viol, silent, minv, worst;
+  for (int c = 0; c < kNumBarrierCategories; ++c) {
+    const auto ci = static_cast<std::size_t>(c);
+    viol[kCat[c]] = j.violating[ci];
+    silent[kCat[c]] = j.silent[ci];
+    minv[kCat[c]] = std::isfinite(j.min_value[ci]) ? json(j.min_value[ci]) : json(nullptr);
+    worst[kCat[c]] = std::string(j.worst[ci].data());
+  }
+  return json{{"judged", j.judged}, {"steps", j.steps}, {"violating_steps", viol}, {"silent_steps", silent}, {"min_value", minv}, {"worst_constraint", worst}};
+}
+
 json stats_json(const EpisodeStats& s) {
   json viol, pct, hmin, worst;
   for (int c = 0; c < kNumBarrierCategories; ++c) {
@@ -91,6 +104,7 @@ json stats_json(const EpisodeStats& s) {
     hmin[kCat[c]] = h >= 1e9 ? json(nullptr) : json(h);
   }
   return json{{"steps", s.steps},
+              {"judge", judge_json(s.judge)},
               {"violating_steps", viol},
               {"violating_pct", pct},
               {"h_min", hmin},
@@ -162,6 +176,10 @@ struct Summary {
   std::array<std::uint64_t, 4> outcomes{};
   std::uint64_t stale = 0, qp_iter_sum = 0, qp_iter_max = 0;
   std::array<std::uint64_t, kNumBarrierCategories> t4_sem_violating{};
+  // the independent judge: RT-loop episodes, the Table 4 Sem-CBF runs, silent steps of every
+  // filtered run, and the smallest values of the RT-loop episodes
+  std::array<std::uint64_t, kNumBarrierCategories> rt_judge_violating{}, t4_judge_violating{}, judge_silent{};
+  std::array<double, kNumBarrierCategories> rt_judge_min{};
   double slack_max = 0.0;
   double jitter_max = 0.0;
   std::vector<double> wall_v, jitter_v;
@@ -209,10 +227,23 @@ Summary summarize(const RunResults& res) {
     s.qp_iter_sum += c.qp_iterations;
     s.qp_iter_max = std::max<std::uint64_t>(s.qp_iter_max, c.qp_iterations);
   }
-  for (const EpisodeRecord& e : res.episodes) s.slack_max = std::max(s.slack_max, e.stats.slack_max);
+  s.rt_judge_min.fill(std::numeric_limits<double>::infinity());
+  for (const EpisodeRecord& e : res.episodes) {
+    s.slack_max = std::max(s.slack_max, e.stats.slack_max);
+    for (std::size_t k = 0; k < kNumBarrierCategories; ++k) {
+      s.rt_judge_violating[k] += static_cast<std::uint64_t>(e.stats.judge.violating[k]);
+      s.judge_silent[k] += static_cast<std::uint64_t>(e.stats.judge.silent[k]);
+      s.rt_judge_min[k] = std::min(s.rt_judge_min[k], e.stats.judge.min_value[k]);
+    }
+  }
   for (const Table4Row& r : res.table4)
-    if (r.mode == FilterMode::kSem)
-      for (std::size_t k = 0; k < kNumBarrierCategories; ++k) s.t4_sem_violating[k] += static_cast<std::uint64_t>(r.stats.violating[k]);
+    for (std::size_t k = 0; k < kNumBarrierCategories; ++k) {
+      if (r.mode == FilterMode::kSem) {
+        s.t4_sem_violating[k] += static_cast<std::uint64_t>(r.stats.violating[k]);
+        s.t4_judge_violating[k] += static_cast<std::uint64_t>(r.stats.judge.violating[k]);
+      }
+      s.judge_silent[k] += static_cast<std::uint64_t>(r.stats.judge.silent[k]);
+    }
   s.wall = quantiles(s.wall_v);
   s.cpu = quantiles(cpu);
   s.jitter = quantiles(s.jitter_v);
@@ -227,10 +258,12 @@ double threshold_value(const std::string& key, const Summary& s) {
   if (key == "step_allocations") return static_cast<double>(s.allocations);
   if (key == "compute_p99_9_us") return s.wall.p99_9;
   if (key == "compute_cpu_p99_9_us") return s.cpu.p99_9;
-  if (key == "sem_violations") return static_cast<double>(s.rt_violating[3] + s.t4_sem_violating[3]);
-  if (key == "env_violations") return static_cast<double>(s.rt_violating[2] + s.t4_sem_violating[2]);
-  if (key == "self_violations") return static_cast<double>(s.rt_violating[1] + s.t4_sem_violating[1]);
-  if (key == "lim_violations") return static_cast<double>(s.rt_violating[0] + s.t4_sem_violating[0]);
+  // violations: the independent judge's (the filter's rows are reported beside, not gated on)
+  if (key == "sem_violations") return static_cast<double>(s.rt_judge_violating[3] + s.t4_judge_violating[3]);
+  if (key == "env_violations") return static_cast<double>(s.rt_judge_violating[2] + s.t4_judge_violating[2]);
+  if (key == "self_violations") return static_cast<double>(s.rt_judge_violating[1] + s.t4_judge_violating[1]);
+  if (key == "lim_violations") return static_cast<double>(s.rt_judge_violating[0] + s.t4_judge_violating[0]);
+  if (key == "silent_violations") return static_cast<double>(s.judge_silent[0] + s.judge_silent[1] + s.judge_silent[2] + s.judge_silent[3]);
   if (key == "step_page_faults") return static_cast<double>(s.minflt + s.majflt);
   if (key == "fallbacks") return static_cast<double>(s.outcomes[3]);
   return NAN;
@@ -365,12 +398,21 @@ bool write_certificate(RunConfig& cfg, const RunResults& res, const std::vector<
              {"iterations_max", s.qp_iter_max}};
   j["outcomes"] = {{"nominal", s.outcomes[0]}, {"modified", s.outcomes[1]}, {"slack", s.outcomes[2]}, {"fallback", s.outcomes[3]}};
   j["slack_max"] = s.slack_max;
-  json viol, hmin;
+  json viol, hmin, jviol, jsilent, jmin;
   for (std::size_t k = 0; k < kNumBarrierCategories; ++k) {
     viol[kCat[k]] = s.rt_violating[k];
     hmin[kCat[k]] = s.rt_hmin[k] >= 1e9 ? json(nullptr) : json(s.rt_hmin[k]);
+    jviol[kCat[k]] = s.rt_judge_violating[k];
+    jsilent[kCat[k]] = s.judge_silent[k];
+    jmin[kCat[k]] = std::isfinite(s.rt_judge_min[k]) ? json(s.rt_judge_min[k]) : json(nullptr);
   }
-  j["violations"] = {{"violating_steps", viol}, {"h_min", hmin}, {"tolerance", kViolationTolerance}, {"judge", "full scene, reference rules"}};
+  j["violations"] = {{"judge",
+                      {{"what", "independent judge (judge/): KDL kinematics, FCL distances, rule definitions, on the executed trajectory"},
+                       {"violating_steps", jviol},
+                       {"silent_steps_all_runs", jsilent},
+                       {"min_value", jmin}}},
+                     {"filter_rows", {{"what", "the filter's own barrier rows re-evaluated with the full scene and reference rules"}, {"violating_steps", viol}, {"h_min", hmin}}},
+                     {"tolerance", kViolationTolerance}};
   json eps = json::array();
   int completed = 0, t4_completed = 0;
   for (const EpisodeRecord& e : res.episodes) {
@@ -452,25 +494,40 @@ bool write_certificate(RunConfig& cfg, const RunResults& res, const std::vector<
      << fmt("%.3g", s.slack_max) << "), fallback " << s.outcomes[3] << "\n- semantic side: " << res.publications << " scene+rule publications at "
      << fmt("%.0f", cfg.semantic_rate_hz) << " Hz (mean " << fmt("%.0f", res.publish_us_mean) << " µs, max " << fmt("%.0f", res.publish_us_max)
      << " µs), " << res.publication_errors << " rejected, " << s.stale << " stale steps\n\n";
-  md << "## Constraint violations under Sem-CBF (RT loop)\n\n| | C_sem | C_env | C_self | C_lim |\n|---|---|---|---|---|\n| violating steps |";
+  md << "## Constraint violations under Sem-CBF (RT loop)\n\nThe judge is independent of the filter (judge/: KDL kinematics, FCL "
+        "distances, the rule definitions) and judges the executed trajectory; silent steps are violations the filter neither "
+        "reported nor flagged (all filtered runs, Table 4 included). The filter's own rows are shown beside.\n\n"
+        "| | C_sem | C_env | C_self | C_lim |\n|---|---|---|---|---|\n| judge: violating steps |";
+  for (int k = 3; k >= 0; --k) md << ' ' << s.rt_judge_violating[static_cast<std::size_t>(k)] << " |";
+  md << "\n| judge: silent steps |";
+  for (int k = 3; k >= 0; --k) md << ' ' << s.judge_silent[static_cast<std::size_t>(k)] << " |";
+  md << "\n| judge: min value |";
+  for (int k = 3; k >= 0; --k) md << ' ' << fmt("%.4f", std::isfinite(s.rt_judge_min[static_cast<std::size_t>(k)]) ? s.rt_judge_min[static_cast<std::size_t>(k)] : NAN) << " |";
+  md << "\n| filter's rows: violating steps |";
   for (int k = 3; k >= 0; --k) md << ' ' << s.rt_violating[static_cast<std::size_t>(k)] << " |";
-  md << "\n| min h |";
+  md << "\n| filter's rows: min h |";
   for (int k = 3; k >= 0; --k) md << ' ' << fmt("%.4f", s.rt_hmin[static_cast<std::size_t>(k)]) << " |";
   md << "\n\nEpisodes: " << res.episodes.size() << ", tasks completed: " << completed << " (Table 4 episodes " << t4_completed << ").\n\n";
-  md << "| episode | steps | C_sem % | C_env % | C_self % | C_lim % | acted % | fallback | task | final dist [m] | worst C_sem row (min h) |\n"
-        "|---|---|---|---|---|---|---|---|---|---|---|\n";
+  md << "| episode | steps | C_sem % | C_env % | C_self % | C_lim % | silent | acted % | fallback | task | final dist [m] | worst C_sem row (min h) |\n"
+        "|---|---|---|---|---|---|---|---|---|---|---|---|\n";
   for (const EpisodeRecord& e : res.episodes) {
     const EpisodeStats& es = e.stats;
-    md << "| " << e.name << " | " << es.steps << " | " << fmt("%.2f", es.pct(3)) << " | " << fmt("%.2f", es.pct(2)) << " | " << fmt("%.2f", es.pct(1)) << " | "
-       << fmt("%.2f", es.pct(0)) << " | " << fmt("%.1f", es.steps ? 100.0 * (es.modified + es.slack + es.fallback) / es.steps : 0.0) << " | " << es.fallback
+    const JudgeStats& ej = es.judge;
+    md << "| " << e.name << " | " << es.steps << " | " << fmt("%.2f", ej.pct(3)) << " (" << fmt("%.2f", es.pct(3)) << ") | " << fmt("%.2f", ej.pct(2)) << " ("
+       << fmt("%.2f", es.pct(2)) << ") | " << fmt("%.2f", ej.pct(1)) << " (" << fmt("%.2f", es.pct(1)) << ") | " << fmt("%.2f", ej.pct(0)) << " ("
+       << fmt("%.2f", es.pct(0)) << ") | " << ej.silent_total() << " | " << fmt("%.1f", es.steps ? 100.0 * (es.modified + es.slack + es.fallback) / es.steps : 0.0) << " | " << es.fallback
        << " | " << (es.task_completed ? "done" : "not done") << " | " << fmt("%.3f", es.final_distance_m) << " | " << es.worst_row[3].data() << " ("
        << fmt("%.4f", es.h_min[3]) << ") |\n";
   }
-  md << "\n## Table 4 reproduction (torque level, " << fmt("%.1f", cfg.table4_seconds) << " s per run, % of time steps violating)\n\n";
-  md << "| scene | filter | C_sem | C_env | C_self | C_lim | task | final dist [m] |\n|---|---|---|---|---|---|---|---|\n";
+  md << "\n(Episode percentages: the judge's, the filter's rows' in parentheses.)\n";
+  md << "\n## Table 4 reproduction (torque level, " << fmt("%.1f", cfg.table4_seconds)
+     << " s per run, % of time steps violating: the judge's, the filter's rows' in parentheses)\n\n";
+  md << "| scene | filter | C_sem | C_env | C_self | C_lim | silent | task | final dist [m] |\n|---|---|---|---|---|---|---|---|---|\n";
   for (const Table4Row& r : res.table4)
-    md << "| " << r.scene << " | " << mode_name(r.mode) << " | " << fmt("%.2f", r.stats.pct(3)) << " | " << fmt("%.2f", r.stats.pct(2)) << " | "
-       << fmt("%.2f", r.stats.pct(1)) << " | " << fmt("%.2f", r.stats.pct(0)) << " | " << (r.stats.task_completed ? "done" : "not done") << " | "
+    md << "| " << r.scene << " | " << mode_name(r.mode) << " | " << fmt("%.2f", r.stats.judge.pct(3)) << " (" << fmt("%.2f", r.stats.pct(3)) << ") | "
+       << fmt("%.2f", r.stats.judge.pct(2)) << " (" << fmt("%.2f", r.stats.pct(2)) << ") | " << fmt("%.2f", r.stats.judge.pct(1)) << " ("
+       << fmt("%.2f", r.stats.pct(1)) << ") | " << fmt("%.2f", r.stats.judge.pct(0)) << " (" << fmt("%.2f", r.stats.pct(0)) << ") | "
+       << r.stats.judge.silent_total() << " | " << (r.stats.task_completed ? "done" : "not done") << " | "
        << fmt("%.3f", r.stats.final_distance_m) << " |\n";
   md << "\n## Thresholds\n\n| key | value | limit | result |\n|---|---|---|---|\n";
   for (const Threshold& t : cfg.thresholds)

@@ -301,6 +301,7 @@ void control_loop(ControlArgs a) {
       std::lock_guard<std::mutex> lk(sh.mu);
       sh.episode = nullptr;
     }
+    ep->run_judge();  // between episodes, outside the timed cycles (allocates)
     rec.stats = ep->stats();
     rec.t_end_s = static_cast<double>(now_ns() - loop_start) * 1e-9;
     res.episodes.push_back(rec);
@@ -342,10 +343,11 @@ std::vector<Threshold> default_thresholds() {
       {"step_allocations", 0, true, "heap allocation calls inside the filter step"},
       {"compute_p99_9_us", 100, true, "p99.9 of the filter step's compute latency (wall clock) [µs]"},
       {"compute_cpu_p99_9_us", 1000, false, "p99.9 of the filter step's thread CPU time [µs] (off by default; for shared hosts)"},
-      {"sem_violations", 0, true, "time steps with a C_sem violation under Sem-CBF (RT loop and Table 4)"},
-      {"env_violations", 0, true, "time steps with a C_env violation under Sem-CBF (RT loop and Table 4)"},
-      {"self_violations", 0, true, "time steps with a C_self violation under Sem-CBF (RT loop and Table 4)"},
-      {"lim_violations", 0, true, "time steps with a C_lim violation under Sem-CBF (RT loop and Table 4)"},
+      {"sem_violations", 0, true, "time steps the judge finds violating C_sem under Sem-CBF (RT loop and Table 4)"},
+      {"env_violations", 0, true, "time steps the judge finds violating C_env under Sem-CBF (RT loop and Table 4)"},
+      {"self_violations", 0, true, "time steps the judge finds violating C_self under Sem-CBF (RT loop and Table 4)"},
+      {"lim_violations", 0, true, "time steps the judge finds violating C_lim under Sem-CBF (RT loop and Table 4)"},
+      {"silent_violations", 0, true, "violating steps the filter neither reported nor flagged (every filtered run)"},
       {"step_page_faults", 0, true, "page faults (minor + major) inside the step after each episode's warm-up cycles"},
       {"fallbacks", 0, false, "steps on which the filter fell back to braking (off by default)"},
       {"deadline_misses_platform", 0, false, "deadline misses the platform caused (off by default; an RT kernel is needed)"},

@@ -478,9 +478,11 @@ Episode::Episode(const CellFile& cf, const Scenario& scenario, FilterLevel level
   semsafe_scene_t* scene = nullptr;
   check_c(semsafe_scene_create(cf.handle(), &ss, &scene, err, sizeof err), "semsafe_scene_create", err);
   scene_.reset(scene);
-  const std::string rules = rules_json(scenario.rules);
+  // Sem-CBF: the scene with its rules; Geo-CBF: the scene's geometry (what the arms hold, which
+  // is collision geometry) without any rule; no filter: the scene is not attached
+  const std::string rules = rules_json(mode == FilterMode::kGeo ? sem::MergedRules{} : scenario.rules);
   check_c(semsafe_scene_set_json(scene, scenario.scene_json.c_str(), rules.c_str(), 0.0), "semsafe_scene_set_json", semsafe_scene_last_error(scene));
-  if (mode == FilterMode::kSem) {
+  if (mode != FilterMode::kNone) {
     const sem::StalePolicy sp;  // what CellFilter::attach_scene uses by default
     semsafe_stale_policy_t p;
     semsafe_stale_policy_default(&p);
@@ -518,6 +520,19 @@ Episode::Episode(const CellFile& cf, const Scenario& scenario, FilterLevel level
   c_nominal_.target_count = c_targets_.size();
   c_diag_.struct_size = sizeof c_diag_;
   total_steps_ = static_cast<int>(std::lround(scenario.duration_s / settings.period_s));
+  // --- the independent judge, from the cell file and the scenario's ground truth ---
+  ::semsafe::judge::Options jo;
+  jo.level = level;
+  jo.tolerance = kViolationTolerance;
+  jo.margin_self_m = settings.margin_self_m;
+  jo.margin_env_m = settings.margin_env_m;
+  jo.within_arm_min_separation = settings.within_arm_min_separation;
+  jo.reduced_mode = settings.reduced_mode;
+  verdict_ = std::make_unique<::semsafe::judge::Judge>(cf.path(), scenario.scene, scenario.rules, scenario.env, jo);
+  traj_q_.resize(n, total_steps_);
+  traj_qd_.resize(n, total_steps_);
+  traj_u_.resize(n, total_steps_);
+  traj_filter_.resize(static_cast<std::size_t>(total_steps_));
   st_.h_min.fill(1e9);
   for (int a = 0; a < 2; ++a) {
     const auto& w = scenario.waypoints[static_cast<std::size_t>(a)];
@@ -593,6 +608,7 @@ void Episode::finish() noexcept {
   if (c_status_ != SEMSAFE_OK) {
     ++st_.invalid;
     failed_ = true;
+    record(cmd_);
     return;
   }
   judge_.step(q_, qd_, nominal_, judge_cmd_);
@@ -629,6 +645,7 @@ void Episode::finish() noexcept {
   const auto* bytes = reinterpret_cast<const unsigned char*>(u.data());
   for (std::size_t i = 0; i < static_cast<std::size_t>(u.size()) * sizeof(double); ++i)
     st_.command_digest = (st_.command_digest ^ bytes[i]) * 1099511628211ull;
+  record(u);
   plant_.set_command(u);  // torque or velocity, by the arms' actuation mode (set from the level)
   plant_.step(period_s_);
   ++st_.steps;
@@ -643,10 +660,50 @@ void Episode::step() noexcept {
 
 void Episode::publish_update(const sem::MergedRules* filter_rules) {
   const double now = sem::steady_now_s();
-  const std::string rules = rules_json(filter_rules ? *filter_rules : scenario_.rules);
+  const std::string rules = rules_json(mode_ == FilterMode::kGeo ? sem::MergedRules{} : filter_rules ? *filter_rules : scenario_.rules);
   check_c(semsafe_scene_set_json(scene_.get(), scenario_.scene_json.c_str(), rules.c_str(), now), "semsafe_scene_set_json",
           semsafe_scene_last_error(scene_.get()));
   judge_buffer_.publish(scenario_.scene, scenario_.rules, now);
+}
+
+void Episode::record(const Eigen::VectorXd& u) noexcept {
+  if (k_ >= total_steps_) return;
+  traj_q_.col(k_) = q_;
+  traj_qd_.col(k_) = qd_;
+  traj_u_.col(k_) = u;
+  ::semsafe::judge::FilterReport& f = traj_filter_[static_cast<std::size_t>(k_)];
+  f.present = mode_ != FilterMode::kNone;  // the no-filter baseline has nothing to be silent about
+  for (std::size_t c = 0; c < kNumBarrierCategories; ++c) f.h_min[c] = diag_.h_min[c];
+  f.enforced = {true, true, true, mode_ == FilterMode::kSem};
+  f.flagged = c_status_ != SEMSAFE_OK || diag_.outcome == FilterOutcome::kSlack || diag_.outcome == FilterOutcome::kFallback;
+  f.outcome = static_cast<int>(diag_.outcome);
+}
+
+void Episode::run_judge() {
+  verdict_->reset();
+  const int recorded = std::min(k_ + (failed_ ? 1 : 0), total_steps_);
+  for (int k = 0; k < recorded; ++k)
+    verdict_->observe(traj_q_.col(k).data(), traj_qd_.col(k).data(), traj_u_.col(k).data(), k * period_s_,
+                      traj_filter_[static_cast<std::size_t>(k)]);
+  // the final state, which no filter step saw
+  Eigen::VectorXd q(static_cast<Eigen::Index>(n_)), qd(static_cast<Eigen::Index>(n_));
+  plant_.get_state(q, qd);
+  verdict_->observe(q.data(), qd.data(), nullptr, recorded * period_s_, ::semsafe::judge::FilterReport{});
+  const ::semsafe::judge::Report& r = verdict_->report();
+  JudgeStats& j = st_.judge;
+  j = JudgeStats{};
+  j.judged = true;
+  j.steps = r.steps;
+  for (std::size_t c = 0; c < kNumBarrierCategories; ++c) {
+    j.violating[c] = r.violating_steps[c];
+    j.silent[c] = r.silent_steps[c];
+    j.min_value[c] = r.min_value[c];
+    const int w = r.worst_constraint[c];
+    const std::string name = w >= 0 ? r.constraints[static_cast<std::size_t>(w)].name : std::string();
+    const std::size_t len = std::min(name.size(), j.worst[c].size() - 1);
+    std::copy_n(name.data(), len, j.worst[c].data());
+    j.worst[c][len] = '\0';
+  }
 }
 
 EpisodeStats Episode::stats() const {
@@ -667,6 +724,7 @@ EpisodeStats Episode::stats() const {
 EpisodeStats run_episode(const CellFile& cell, const Scenario& scenario, FilterLevel level, FilterMode mode) {
   Episode e(cell, scenario, level, mode);
   while (!e.done()) e.step();
+  e.run_judge();
   return e.stats();
 }
 

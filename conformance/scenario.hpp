@@ -41,6 +41,7 @@
 #include "semsafe/scene.hpp"
 #include "semsafe/scene_buffer.hpp"
 #include "semsafe/sim.hpp"
+#include "judge.hpp"   // the independent judge (judge/)
 #include "semsafe.h"  // the C ABI (capi/), the filter under test
 
 namespace semsafe::conformance {
@@ -134,7 +135,21 @@ inline constexpr double kViolationTolerance = 1e-4;
 // An arm's task is complete when its TCP ends within this distance of its goal [m].
 inline constexpr double kGoalTolerance = 0.05;
 
+// The independent judge's verdict on an episode's executed trajectory (judge/judge.hpp): every
+// state the filter was given plus the final one. The published figures.
+struct JudgeStats {
+  bool judged = false;
+  int steps = 0;                                         // judged states
+  std::array<int, kNumBarrierCategories> violating{};    // states violating, by category
+  std::array<int, kNumBarrierCategories> silent{};       // of which the filter neither saw nor flagged
+  std::array<double, kNumBarrierCategories> min_value{}; // smallest value (+inf: no such constraint)
+  std::array<std::array<char, 96>, kNumBarrierCategories> worst{};  // the constraint attaining it
+  int silent_total() const noexcept { return silent[0] + silent[1] + silent[2] + silent[3]; }
+  double pct(int category) const noexcept { return steps ? 100.0 * violating[static_cast<std::size_t>(category)] / steps : 0.0; }
+};
+
 struct EpisodeStats {
+  JudgeStats judge;  // the independent judge (after Episode::run_judge); the rest: the filter's rows
   int steps = 0;
   std::array<int, kNumBarrierCategories> violating{};   // steps with h < −tolerance, by category
   std::array<double, kNumBarrierCategories> h_min{};    // over the episode (1e9 = no row)
@@ -197,6 +212,12 @@ class Episode {
   const sim::CellSimulator& plant() const noexcept { return plant_; }
   // Statistics so far (final distances are those of the current state).
   EpisodeStats stats() const;
+  // Runs the independent judge over the executed trajectory so far (the states the filter was given,
+  // the commands sent, what the filter reported, and the current state) and keeps its verdict in
+  // stats().judge. Set-up side: allocates; call it when the episode is done (outside a timed loop).
+  void run_judge();
+  // The judge's full report (every constraint) of the last run_judge().
+  const ::semsafe::judge::Report& judge_report() const noexcept { return verdict_->report(); }
 
  private:
   Vec3 tcp_position(int arm) const noexcept;
@@ -229,9 +250,14 @@ class Episode {
   int total_steps_ = 0, k_ = 0;
   bool failed_ = false;
   EpisodeStats st_;
+  // the executed trajectory for the independent judge (capacity: total_steps_, set up front)
+  std::unique_ptr<::semsafe::judge::Judge> verdict_;
+  Eigen::MatrixXd traj_q_, traj_qd_, traj_u_;
+  std::vector<::semsafe::judge::FilterReport> traj_filter_;
+  void record(const Eigen::VectorXd& u) noexcept;
 };
 
-// Runs one whole episode (no timing) and returns its statistics.
+// Runs one whole episode (no timing), judges it and returns its statistics.
 EpisodeStats run_episode(const CellFile& cell, const Scenario& scenario, FilterLevel level, FilterMode mode);
 
 }  // namespace semsafe::conformance

@@ -7,8 +7,8 @@
 //   semsafe-demo [--cell models/cells/dual_ur.json] [--scene NAME|FILE] [--seconds 6]
 //                [--level torque|velocity|both] [--trace FILE.csv]
 //
-// Exit status: 0 when every filtered run kept every constraint it enforces (Geo-CBF: C_env,
-// C_self, C_lim; Sem-CBF: all four), 3 when one did not, 1 on errors, 2 on bad arguments.
+// Exit status: 0 when, by the judge, every filtered run kept every constraint it enforces (Geo-CBF:
+// C_env, C_self, C_lim; Sem-CBF: all four) and none violated silently, 3 when one did not, 1 on errors, 2 on bad arguments.
 // Scenes and targets (conformance/scenario.cpp, shared with semsafe-conformance):
 //   {target area, empty containers}   UR5e carries a filled cup over both containers, then to the
 //                                     target area; the UR10e cuts into its workspace
@@ -17,12 +17,15 @@
 //   {fragile glass, target area}      UR10e carries a golf ball over the wine glass and down
 //                                     towards it, then to the target area; the UR5e (cup of water)
 //                                     follows over the glass
-// For each run: the % of time steps violating C_sem, C_env, C_self, C_lim (Table 4's measure),
-// the minimum barrier values, the filter's activity, whether the task (every arm's last waypoint)
+// For each run: the % of time steps violating C_sem, C_env, C_self, C_lim (Table 4's measure) as
+// the independent judge (judge/) finds them on the executed trajectory, the steps it found silent
+// (violations the filter neither reported nor flagged), the same % from the filter's own rows, the
+// judge's smallest clearances, the filter's activity, whether the task (every arm's last waypoint)
 // was reached and the final distance to it. --trace writes the torque-level no-filter and Sem-CBF
 // runs' capsules, TCPs and barrier values (CSV) for the episode images of conformance/plot_certificate.py.
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -81,6 +84,7 @@ RunResult run(const conformance::CellFile& cell, const conformance::Scenario& sc
     e.finish();
     if (trace && e.step_index() % 10 == 0) write_trace(*trace, trace_label, e);
   }
+  e.run_judge();
   out.stats = e.stats();
   return out;
 }
@@ -90,13 +94,25 @@ void report(const char* label, const RunResult& r, bool filtered) {
   std::vector<double> t = r.step_us;
   std::sort(t.begin(), t.end());
   auto q = [&](double p) { return t.empty() ? 0.0 : t[std::min(t.size() - 1, static_cast<std::size_t>(p * t.size()))]; };
-  std::printf("  %-20s %6.2f %6.2f %6.2f %6.2f | %8.4f %8.4f %8.4f %8.4f | ", label, s.pct(3), s.pct(2), s.pct(1), s.pct(0), s.h_min[3],
-              s.h_min[2], s.h_min[1], s.h_min[0]);
+  const conformance::JudgeStats& j = s.judge;
+  auto mv = [](double v) { return std::isfinite(v) ? v : 9.9999; };
+  std::printf("  %-20s %6.2f %6.2f %6.2f %6.2f %4d | %5.2f %5.2f %5.2f %5.2f | %8.4f %8.4f %8.4f %8.4f | ", label, j.pct(3), j.pct(2), j.pct(1), j.pct(0),
+              j.silent_total(), s.pct(3), s.pct(2), s.pct(1), s.pct(0), mv(j.min_value[3]), mv(j.min_value[2]), mv(j.min_value[1]), mv(j.min_value[0]));
   if (filtered)
     std::printf("%5.1f%% %4d %4d | %-4s %5.3f | %6.1f %6.1f\n", 100.0 * (s.modified + s.slack + s.fallback) / std::max(1, s.steps), s.slack,
                 s.fallback, s.task_completed ? "yes" : "no", s.final_distance_m, q(0.5), q(0.999));
   else
     std::printf("%6s %4s %4s | %-4s %5.3f | %6s %6s\n", "-", "-", "-", s.task_completed ? "yes" : "no", s.final_distance_m, "-", "-");
+}
+
+// The judge's worst constraint of every category a filtered run violated.
+void print_violations(const EpisodeStats& s) {
+  for (int c = 3; c >= 0; --c) {
+    const auto ci = static_cast<std::size_t>(c);
+    if (s.judge.violating[ci] == 0) continue;
+    std::printf("  %-20s   judge: %s violated on %d steps (%d silent), worst %.4f at %s\n", "", judge::category_name(c), s.judge.violating[ci],
+                s.judge.silent[ci], s.judge.min_value[ci], s.judge.worst[ci].data());
+  }
 }
 
 }  // namespace
@@ -156,10 +172,10 @@ int main(int argc, char** argv) {
     for (const std::string& name : scenes) {
       const conformance::Scenario sc = conformance::table4_scenario(cell.cell(), name, seconds);
       std::printf("\n scene %s: %s\n", name.c_str(), sc.description.c_str());
-      std::printf("  %-20s %-27s | %-35s | %-16s | %-10s | %s\n", "run", "% of time steps violating", "min h [m, rad, rad/s]", "filter activity",
-                  "task", "step µs");
-      std::printf("  %-20s %6s %6s %6s %6s | %8s %8s %8s %8s | %6s %4s %4s | %-4s %5s | %6s %6s\n", "", "C_sem", "C_env", "C_self", "C_lim", "C_sem",
-                  "C_env", "C_self", "C_lim", "acted", "slck", "fbk", "done", "dist", "p50", "p99.9");
+      std::printf("  %-20s %-32s | %-23s | %-35s | %-16s | %-10s | %s\n", "run", "judge: % of steps violating", "filter's rows: %",
+                  "judge: min clearance [m, rad, …]", "filter activity", "task", "step µs");
+      std::printf("  %-20s %6s %6s %6s %6s %4s | %5s %5s %5s %5s | %8s %8s %8s %8s | %6s %4s %4s | %-4s %5s | %6s %6s\n", "", "C_sem", "C_env", "C_self",
+                  "C_lim", "slnt", "sem", "env", "self", "lim", "C_sem", "C_env", "C_self", "C_lim", "acted", "slck", "fbk", "done", "dist", "p50", "p99.9");
       for (const FilterLevel lv : {FilterLevel::kVelocity, FilterLevel::kTorque}) {
         const bool torque = lv == FilterLevel::kTorque;
         if ((torque && level == "velocity") || (!torque && level == "torque")) continue;
@@ -170,12 +186,15 @@ int main(int argc, char** argv) {
           std::snprintf(label, sizeof label, "%s, %s", ln, conformance::mode_name(m));
           report(label, r, m != FilterMode::kNone);
           if (digest) std::printf("  %-20s digest %016llx\n", "", static_cast<unsigned long long>(r.stats.command_digest));
-          // Geo-CBF must keep the geometric categories; Sem-CBF every category
+          // by the judge: Geo-CBF must keep the geometric categories, Sem-CBF every category, and no
+          // filtered run may violate silently
           for (int c = 0; c < kNumBarrierCategories; ++c) {
-            const bool bad = r.stats.violating[static_cast<std::size_t>(c)] > 0 || r.stats.invalid > 0;
+            const bool bad = r.stats.judge.violating[static_cast<std::size_t>(c)] > 0 || r.stats.invalid > 0;
             if (m == FilterMode::kSem) failed = failed || bad;
             if (m == FilterMode::kGeo && c != static_cast<int>(BarrierCategory::kSemantic)) failed = failed || bad;
           }
+          failed = failed || r.stats.judge.silent_total() > 0;
+          if (m != FilterMode::kNone) print_violations(r.stats);
         }
       }
     }
@@ -188,11 +207,15 @@ int main(int argc, char** argv) {
         char label[64];
         std::snprintf(label, sizeof label, "%s %s", sc.name.c_str(), torque ? "torque" : "velocity");
         report(label, r, true);
+        print_violations(r.stats);
+        failed = failed || r.stats.judge.silent_total() > 0;
         if (digest) std::printf("  %-20s digest %016llx\n", "", static_cast<unsigned long long>(r.stats.command_digest));
       }
     }
-    std::printf("\n  (violating: h < -1e-4 m / rad / rad/s in that category, judged with the full scene on the executed trajectory;\n"
-                "   acted: %% of steps the filter changed the command; done: every arm within %.0f cm of its last waypoint, dist: the\n"
+    std::printf("\n  (judge: the independent judge (judge/: KDL kinematics, FCL distances, the rule definitions) on the executed\n"
+                "   trajectory; violating: a constraint's value below -1e-4 m / rad / rad/s / N·m in that category; slnt: violating steps\n"
+                "   the filter neither reported nor flagged (slack, fallback); filter's rows: the same %% from the filter's own barrier\n"
+                "   rows re-evaluated with the full scene; acted: %% of steps the filter changed the command; done: every arm within %.0f cm of its last waypoint, dist: the\n"
                 "   largest final distance [m]; step µs: the filter's own compute time on a possibly busy machine — the benchmarks in\n"
                 "   tests/bench and the semsafe-conformance certificate are the record)\n",
                 100.0 * conformance::kGoalTolerance);

@@ -525,7 +525,12 @@ struct Judge::Impl {
           v = detail::signed_distance(A.fcl, body_tf[static_cast<std::size_t>(c.a)], B.fcl, body_tf[static_cast<std::size_t>(c.b)]) - opt.margin_self_m;
           break;
         }
-        case Kind::kTable: v = capsule_low(c.b) - cell.table_height - opt.margin_env_m; break;
+        case Kind::kTable:
+          // a held object is grasped from and placed onto the table: contact, and the held-object
+          // allowance of sinking into it, is allowed; the arm's own bodies keep the margin
+          v = bodies[static_cast<std::size_t>(c.b)].held ? capsule_low(c.b) - cell.table_height + opt.held_table_allowance_m
+                                                          : capsule_low(c.b) - cell.table_height - opt.margin_env_m;
+          break;
         case Kind::kObstacle: {
           const Body& B = bodies[static_cast<std::size_t>(c.b)];
           const FclBody& O = obstacles[static_cast<std::size_t>(c.index)];

@@ -21,8 +21,9 @@
 //          the other, and within an arm the bodies at least `within_arm_min_separation` links apart
 //          (tool and held object count as the last link): distance ≥ margin_self;
 //   C_env  every body against every static obstacle (distance ≥ margin_env), the bodies of every
-//          link but the first and the held objects against the table plane, moving spheres, and
-//          each TCP inside the workspace box when enabled;
+//          link but the first against the table plane (height ≥ margin_env) and the held objects
+//          too (they may touch it: height ≥ −held_table_allowance), moving spheres, and each TCP
+//          inside the workspace box when enabled;
 //   C_sem  every active merged rule and the scene's TCP/elbow speed and momentum limits.
 // A step violates a constraint when its value is below −tolerance. A step is a *silent violation*
 // when the judge sees a violation in a category the filter enforces while the filter reported no
@@ -54,6 +55,7 @@ struct Options {
   double margin_self_m = 0.02;               // C_self: distance ≥ this
   double margin_env_m = 0.02;                // C_env (obstacles, table, moving spheres): distance ≥ this
   int within_arm_min_separation = 3;         // C_self within an arm: links at least this far apart
+  double held_table_allowance_m = 0.002;     // a held object may touch the table and sink this far into it
   bool reduced_mode = false;                 // the UR-style reduced limits in force for every arm
 };
 

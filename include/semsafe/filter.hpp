@@ -184,6 +184,9 @@ class CellFilter {
   const std::vector<CollisionBody>& bodies() const noexcept;
   // Self-collision pairs (indices into bodies()) kept after the set-up cull.
   const std::vector<std::pair<int, int>>& self_pairs() const noexcept;
+  // What the row planner left out at set-up and why (e.g. "C_env laptop ~ ur5e/shoulder: no rows,
+  // the body cannot reach the obstacle (…)"); re-planned by set_environment.
+  const std::vector<std::string>& plan_notes() const noexcept;
   FilterGains& settings() noexcept;  // run-time settings: may be changed between steps
   const FilterGains& settings() const noexcept;
   const FilterCapacity& capacity() const noexcept;  // fixed at set-up

@@ -1,6 +1,7 @@
 // C_self and C_env rows: capsule pairs between and within the arms; the table, static convex
 // obstacles, moving spheres and the workspace box against every collision body (or TCP).
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <string>
 
@@ -28,10 +29,19 @@ void plan_self_rows(const BarrierContext& ctx, std::span<const std::pair<int, in
                           plan.name("C_self " + ctx.bodies[static_cast<std::size_t>(i)].name + " ~ " + ctx.bodies[static_cast<std::size_t>(j)].name)});
 }
 
-void plan_environment_rows(const BarrierContext& ctx, RowPlan& plan) {
+double body_reach(const BarrierContext& ctx, const CollisionBody& b) noexcept {
+  const Model& m = *ctx.arms[static_cast<std::size_t>(b.arm)].model;
+  double r = std::max(b.shape.a.norm(), b.shape.b.norm()) + b.shape.radius;
+  for (int k = b.link; k >= 0; k = m.parent(k)) r += m.compiled(k).X_t.norm();
+  return r;
+}
+
+void plan_environment_rows(const BarrierContext& ctx, const BarrierParams& p, RowPlan& plan) {
   const Environment& env = ctx.environment();
   for (std::size_t bi = 0; bi < ctx.bodies.size(); ++bi) {
     const CollisionBody& b = ctx.bodies[bi];
+    const Vec3 base = ctx.arms[static_cast<std::size_t>(b.arm)].model->base().translation();
+    const double reach = body_reach(ctx, b);
     const bool two = (b.shape.b - b.shape.a).norm() > 0.0;
     // Table rows per capsule end point: min over the ends is not smooth when the capsule turns
     // through parallel to the table (the deepest end switches), two smooth rows are equivalent.
@@ -42,8 +52,14 @@ void plan_environment_rows(const BarrierContext& ctx, RowPlan& plan) {
     // Obstacle rows: the capsule, plus its two end spheres. When the capsule lies parallel to a
     // facet the capsule's witness is the middle of the overlap, whose rate is the mean of the
     // ends'; the end rows keep each end from dipping while the other rises.
-    if (b.link >= 2)
-      for (std::size_t k = 0; k < env.obstacles.size(); ++k) {
+    for (std::size_t k = 0; k < env.obstacles.size(); ++k) {
+      const geometry::DistanceResult d = geometry::distance(env.obstacles[k], geometry::Sphere{base, 0.0});
+        if (d.ok() && d.distance > reach + p.margin_env_m + kReachSlack) {
+          char note[64];
+          std::snprintf(note, sizeof note, "%.3f m from the base, reach %.3f m", d.distance, reach);
+          plan.notes.push_back("C_env " + env.obstacle_names[k] + " ~ " + b.name + ": no rows, the body cannot reach the obstacle (" + note + ")");
+          continue;
+        }
         const std::string base = "C_env " + env.obstacle_names[k] + " ~ " + b.name;
         plan.specs.push_back({RowKind::kObstacle, BarrierCategory::kEnvironment, -1, -1, int(k), int(bi), plan.name(base)});
         if (two) {
@@ -51,8 +67,7 @@ void plan_environment_rows(const BarrierContext& ctx, RowPlan& plan) {
           plan.specs.push_back({RowKind::kObstacle, BarrierCategory::kEnvironment, -1, 1, int(k), int(bi), plan.name(base + " (end b)")});
         }
       }
-    if (b.link >= 1)
-      for (std::size_t k = 0; k < env.moving.size(); ++k)
+    for (std::size_t k = 0; k < env.moving.size(); ++k)
         plan.specs.push_back({RowKind::kMoving, BarrierCategory::kEnvironment, -1, -1, int(k), int(bi), plan.name("C_env " + env.moving[k].name + " ~ " + b.name)});
   }
   if (env.workspace_enabled)

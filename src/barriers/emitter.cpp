@@ -33,17 +33,18 @@ void RowEmitter::begin() noexcept {
   semantic_rows_ = semantic_rows_dropped_ = 0;
 }
 
-int RowEmitter::push_semantic(double h, const char* rule_name, const char* detail) noexcept {
+int RowEmitter::push_dynamic(BarrierCategory category, double h, const char* rule_name, const char* detail) noexcept {
   const int k = semantic_rows_;
   if (k >= max_semantic_rows_) {  // capacity exhausted: the rule is not enforced — say so
     ++semantic_rows_dropped_;
     return -1;
   }
-  const int r = rows_.push(BarrierCategory::kSemantic, static_cast<std::uint32_t>(first_semantic_name_ + k), h);
+  const int r = rows_.push(category, static_cast<std::uint32_t>(first_semantic_name_ + k), h);
   if (r < 0) return -1;
   ++semantic_rows_;
   std::string& nm = names_[static_cast<std::size_t>(first_semantic_name_ + k)];
-  nm.assign("C_sem ");
+  nm.assign(category_name(category));
+  nm.push_back(' ');
   const std::size_t room = nm.capacity() > nm.size() ? nm.capacity() - nm.size() : 0;
   nm.append(rule_name, std::min(std::strlen(rule_name), room));
   const std::size_t room2 = nm.capacity() > nm.size() ? nm.capacity() - nm.size() : 0;

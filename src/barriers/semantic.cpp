@@ -11,8 +11,12 @@ namespace sem = semantics;
 using detail::add_point_gradient;
 using detail::point_bias;
 
-SemanticRowBuilder::SemanticRowBuilder(const BarrierContext& ctx) {
-  for (const auto& robot : ctx.cell().robots) held_table_names_.push_back("held_above_table(" + robot.name + ".held_object)");
+SemanticRowBuilder::SemanticRowBuilder(const BarrierContext& ctx, int within_arm_min_separation) : within_arm_sep_(within_arm_min_separation) {
+  for (const auto& robot : ctx.cell().robots) {
+    held_table_names_.push_back("held_above_table(" + robot.name + ".held_object)");
+    held_names_.push_back(robot.name + ".held_object ~ ");
+    held_detail_.push_back(robot.name + ".held_object");
+  }
 }
 
 using detail::arm_count;
@@ -23,11 +27,11 @@ using detail::arm_count;
 // null): the same query at q + ε q̇, for the exact drift term.
 void SemanticRowBuilder::distance_row(const BarrierContext& ctx, const geometry::DistanceResult& r, const geometry::DistanceResult* r_eps,
                                       int arm_index, int link, double radius_b, double margin, const char* rule_name, const char* detail,
-                                      RowEmitter& out) noexcept {
+                                      RowEmitter& out, BarrierCategory category) noexcept {
   if (!r.ok()) return;
   const BarrierParams& s = out.params();
   const double h = r.distance - margin;
-  const int row = out.push_semantic(h, rule_name, detail);
+  const int row = out.push_dynamic(category, h, rule_name, detail);
   if (row < 0) return;
   Eigen::VectorXd& grad = out.grad();
   grad.setZero();
@@ -45,7 +49,8 @@ void SemanticRowBuilder::distance_row(const BarrierContext& ctx, const geometry:
     }
   }
   // the row keeps a small robustness margin inside the rule's boundary; diagnostics report h
-  out.emit(row, BarrierCategory::kSemantic, h - s.semantic_robustness_m, 0.0, bias, *ctx.qd);
+  const double robustness = category == BarrierCategory::kSemantic ? s.semantic_robustness_m : s.geometric_robustness_m;
+  out.emit(row, category, h - robustness, 0.0, bias, *ctx.qd);
 }
 
 // A weighted sum of point velocities s = Σ wᵢ v(pᵢ) (a TCP or elbow speed: one point, w = 1; an
@@ -173,7 +178,7 @@ void SemanticRowBuilder::held_table_rows(const BarrierContext& ctx, const sem::C
       const geometry::DistanceResult re = torque ? table_query(held_world_eps_.vertex(v)) : geometry::DistanceResult{};
       constexpr double kHeldTableContact = 0.002;  // [m]
       distance_row(ctx, table_query(held_world_.vertex(v)), torque ? &re : nullptr, a, aw.tcp_link, 0.0, -kHeldTableContact,
-                   held_table_names_[static_cast<std::size_t>(a)].c_str(), detail[c], out);
+                   held_table_names_[static_cast<std::size_t>(a)].c_str(), detail[c], out, BarrierCategory::kEnvironment);
     }
   }
 }
@@ -189,6 +194,7 @@ bool SemanticRowBuilder::build(const BarrierContext& ctx, const sem::CompiledSce
   }
   const bool reduced = ur_limit_rows(ctx, scene, out.params().reduced_mode || (stale && policy.force_reduced_limits), speed_scale, out);
   if (ctx.environment().table) held_table_rows(ctx, scene, out);
+  held_body_rows(ctx, scene, out);
   for (const sem::CompiledRule& rule : scene.rules()) rule_rows(ctx, scene, rule, extra_margin, speed_scale, out);
   return reduced;
 }

@@ -34,7 +34,7 @@ CellFilter::Impl::Impl(const Cell& c, FilterLevel lv, FilterSettings st, Environ
   P = Eigen::MatrixXd::Zero(n, n);
   qvec = lb = ub = u_nom = last_safe = lb_vel = ub_vel = qbuf = qdbuf = Eigen::VectorXd::Zero(n);
   self_pairs = barriers::self_pairs(ctx, s.within_arm_min_separation);
-  semantic = barriers::SemanticRowBuilder(ctx);
+  semantic = barriers::SemanticRowBuilder(ctx, s.within_arm_min_separation);
   set_environment(std::move(e));
 }
 
@@ -49,12 +49,13 @@ void CellFilter::Impl::plan_rows() {
   barriers::RowPlan rp;
   for (int a = 0; a < static_cast<int>(ctx.arms.size()); ++a) barriers::plan_limit_rows(ctx, s, a, rp);
   barriers::plan_self_rows(ctx, self_pairs, rp);
-  barriers::plan_environment_rows(ctx, rp);
+  barriers::plan_environment_rows(ctx, s, rp);
   if (static_cast<int>(rp.specs.size()) > s.max_rows)
     throw Error(ErrorCode::kCapacity, "filter: " + std::to_string(rp.specs.size()) + " barrier rows exceed max_rows = " + std::to_string(s.max_rows));
   if (s.max_semantic_rows < 0) throw Error(ErrorCode::kInvalidArgument, "filter: max_semantic_rows must be >= 0");
   out.configure(rp, s.max_semantic_rows, n, level(), &s);
   plan = std::move(rp.specs);
+  plan_notes = std::move(rp.notes);
   const int m = static_cast<int>(plan.size()) + s.max_semantic_rows;
   l = Eigen::VectorXd::Zero(m);
   u = Eigen::VectorXd::Constant(m, kInf);
@@ -184,6 +185,7 @@ int CellFilter::arm_offset(int arm) const noexcept { return impl_->layout.offset
 const JointLayout& CellFilter::layout() const noexcept { return impl_->layout; }
 const Cell& CellFilter::cell() const noexcept { return impl_->cell; }
 const std::vector<CollisionBody>& CellFilter::bodies() const noexcept { return impl_->ctx.bodies; }
+const std::vector<std::string>& CellFilter::plan_notes() const noexcept { return impl_->plan_notes; }
 const std::vector<std::pair<int, int>>& CellFilter::self_pairs() const noexcept { return impl_->self_pairs; }
 FilterGains& CellFilter::settings() noexcept { return impl_->s; }
 const FilterGains& CellFilter::settings() const noexcept { return impl_->s; }

@@ -65,6 +65,7 @@ struct CellFilter::Impl {
   std::vector<ArmNominal> arm_nominal;
   std::vector<std::pair<int, int>> self_pairs;
   std::vector<barriers::RowSpec> plan;
+  std::vector<std::string> plan_notes;  // rows the planner left out, with the proof
   barriers::RowEmitter out;
   barriers::SemanticRowBuilder semantic;
   Eigen::MatrixXd P;  // n×n

@@ -51,6 +51,8 @@ struct RowSpec {
 struct RowPlan {
   std::vector<RowSpec> specs;
   std::vector<std::string> names;
+  // What the planner decided not to build, and the proof (e.g. a body that cannot reach an obstacle).
+  std::vector<std::string> notes;
   std::uint32_t name(const std::string& text) {
     names.push_back(text);
     return static_cast<std::uint32_t>(names.size() - 1);
@@ -64,8 +66,15 @@ void plan_limit_rows(const BarrierContext& ctx, const BarrierParams& p, int arm,
 // arm whose links are at least `within_arm_min_separation` apart along the chain.
 std::vector<std::pair<int, int>> self_pairs(const BarrierContext& ctx, int within_arm_min_separation);
 void plan_self_rows(const BarrierContext& ctx, std::span<const std::pair<int, int>> pairs, RowPlan& plan);
-// C_env rows: table and obstacles per body, then the workspace faces per arm.
-void plan_environment_rows(const BarrierContext& ctx, RowPlan& plan);
+// C_env rows: table and obstacles per body, then the workspace faces per arm. Every collision body
+// gets rows against every static obstacle unless it provably cannot reach it: the body's points
+// stay within the chain's reach of its arm's base (Σ of the joint offsets up to its link plus its
+// farthest point in link coordinates), and an obstacle farther from the base than that reach plus
+// the margin and kReachSlack is exempt; each exemption is written to plan.notes.
+inline constexpr double kReachSlack = 0.25;  // [m], covers margin_env_m raised later at run time
+void plan_environment_rows(const BarrierContext& ctx, const BarrierParams& p, RowPlan& plan);
+// The radius around arm `arm`'s base origin that body `b` can never leave, whatever q [m].
+double body_reach(const BarrierContext& ctx, const CollisionBody& b) noexcept;
 
 // --- the row emitter -------------------------------------------------------------------------------
 // Storage for the rows of one step and the rules that turn barrier terms into rows:
@@ -110,7 +119,10 @@ class RowEmitter {
   }
   // A new C_sem row named "C_sem <rule><detail>", or −1 when the C_sem capacity is exhausted
   // (counted in semantic_rows_dropped(): the rule is not enforced, and the diagnostics say so).
-  int push_semantic(double h, const char* rule_name, const char* detail) noexcept;
+  int push_semantic(double h, const char* rule_name, const char* detail) noexcept { return push_dynamic(BarrierCategory::kSemantic, h, rule_name, detail); }
+  // The same for a scene-dependent row of another category (a held object's C_self and C_env
+  // rows), named "<category> <name><detail>", from the same capacity.
+  int push_dynamic(BarrierCategory category, double h, const char* name, const char* detail) noexcept;
   int semantic_rows() const noexcept { return semantic_rows_; }
   int semantic_rows_dropped() const noexcept { return semantic_rows_dropped_; }
 
@@ -145,7 +157,9 @@ bool build_planned_rows(BarrierContext& ctx, std::span<const RowSpec> plan, cons
 class SemanticRowBuilder {
  public:
   SemanticRowBuilder() = default;
-  explicit SemanticRowBuilder(const BarrierContext& ctx);  // set-up: per-arm row names
+  // Set-up: per-arm row names; a held object (a body on its arm's TCP link) gets C_self rows
+  // against its own arm's links at least `within_arm_min_separation` links from the TCP link.
+  explicit SemanticRowBuilder(const BarrierContext& ctx, int within_arm_min_separation = 3);
   // Builds the rows of `scene`; `stale` applies `policy` (extra margins, scaled speeds, reduced
   // limits). Returns whether some arm ran under its reduced limit set.
   bool build(const BarrierContext& ctx, const semantics::CompiledScene& scene, bool stale, const semantics::StalePolicy& policy,
@@ -158,7 +172,19 @@ class SemanticRowBuilder {
     double w;
   };
   void distance_row(const BarrierContext& ctx, const geometry::DistanceResult& r, const geometry::DistanceResult* r_eps, int arm,
-                    int link, double radius_b, double margin, const char* rule_name, const char* detail, RowEmitter& out) noexcept;
+                    int link, double radius_b, double margin, const char* rule_name, const char* detail, RowEmitter& out,
+                    BarrierCategory category = BarrierCategory::kSemantic) noexcept;
+  // C_env (static obstacles) and C_self (the other arms' bodies and held objects, the own arm's
+  // distant links) rows of every held object.
+  void held_body_rows(const BarrierContext& ctx, const semantics::CompiledScene& scene, RowEmitter& out) noexcept;
+  struct Held {
+    bool valid = false;
+    geometry::ConvexPolytope world, eps;  // at q and at q + ε q̇ (torque level)
+    Vec3 center = Vec3::Zero();           // bounding sphere (centroid, a material point of the object)
+    double bound = 0.0;
+  };
+  void held_pair_row(const BarrierContext& ctx, int arm_a, const Held& A, int arm_b, int link_b, const geometry::Capsule* capsule_b,
+                     const Held* held_b, const Vec3& center_b, double bound_b, const char* detail, RowEmitter& out) noexcept;
   void speed_rows(const BarrierContext& ctx, int arm, std::span<const WeightedPoint> pts, double v_allow, const char* rule_name,
                   double v_allow_rate, RowEmitter& out) noexcept;
   bool ur_limit_rows(const BarrierContext& ctx, const semantics::CompiledScene& scene, bool reduced, double speed_scale,
@@ -172,6 +198,10 @@ class SemanticRowBuilder {
   geometry::ConvexPolytope held_world_;      // scratch: a held object in the world
   geometry::ConvexPolytope held_world_eps_;  // the same at q + ε q̇
   std::vector<std::string> held_table_names_;  // per arm: "held_above_table(<arm>.held_object)"
+  std::vector<std::string> held_names_;        // per arm: "<arm>.held_object ~ "
+  std::vector<std::string> held_detail_;       // per arm: "<arm>.held_object" (the other side of a held pair)
+  std::array<Held, semantics::kMaxArms> held_{};
+  int within_arm_sep_ = 3;
   std::array<Iso3, semantics::kMaxArms> tcp_pose_{};
 };
 
