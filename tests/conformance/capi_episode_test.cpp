@@ -45,8 +45,10 @@ Digest cpp_reference(const Scenario& sc, const Environment& env, FilterLevel lev
   const FilterSettings settings;
   CellFilter filter(cell, level, settings, env);
   sem::SceneBuffer buffer(sem::SceneCapacity{}, 1e9);
-  buffer.publish(sc.scene, sc.rules);
-  if (mode == FilterMode::kSem) filter.attach_scene(&buffer);
+  // as Episode does: Sem-CBF gets the scene and its rules, Geo-CBF the scene's geometry (held
+  // objects) without rules, no filter nothing
+  buffer.publish(sc.scene, mode == FilterMode::kGeo ? sem::MergedRules{} : sc.rules);
+  if (mode != FilterMode::kNone) filter.attach_scene(&buffer);
   sim::SimSettings ss;
   ss.hard_stops = false;
   sim::CellSimulator plant(cell, ss);
@@ -115,25 +117,26 @@ void expect_peers(const Scenario& sc, const Environment& reference_env, FilterLe
   EXPECT_EQ(c.digest, ref.digest) << std::hex << "C ABI " << c.digest << ", C++ " << ref.digest;
 }
 
-// A Table 4 episode and a random one, Sem-CBF at both levels, against the C++ loop on the
-// scenario's own environment.
+// A Table 4 episode and a random one, Sem-CBF at both levels, against the C++ loop given the
+// obstacles as the C ABI gets them (see below).
 TEST(CapiEpisode, SameCommandsAsTheCppFilter) {
   const Scenario t4 = table4_scenario(cell_file().cell(), "table4_electronics", 3.0);
   const Scenario rnd = random_scenario(cell_file().cell(), 1, 3.0);
   for (const FilterLevel lv : {FilterLevel::kVelocity, FilterLevel::kTorque}) {
-    expect_peers(t4, t4.env, lv, FilterMode::kSem);
-    expect_peers(rnd, rnd.env, lv, FilterMode::kSem);
+    expect_peers(t4, as_the_c_abi_gets_it(t4.env), lv, FilterMode::kSem);
+    expect_peers(rnd, as_the_c_abi_gets_it(rnd.env), lv, FilterMode::kSem);
   }
-  expect_peers(t4, t4.env, FilterLevel::kTorque, FilterMode::kNone);
-  expect_peers(t4, t4.env, FilterLevel::kTorque, FilterMode::kGeo);
+  expect_peers(t4, as_the_c_abi_gets_it(t4.env), FilterLevel::kTorque, FilterMode::kNone);
+  expect_peers(t4, as_the_c_abi_gets_it(t4.env), FilterLevel::kTorque, FilterMode::kGeo);
 }
 
-// table4_containers at torque level: its scene-object obstacles (container cylinders, ball) are
-// polytopes moved into the world (ConvexPolytope::transformed) while the C ABI rebuilds each from
-// its vertices (from_vertices): the same vertices, facets, edge directions and centroid equal only
-// to the last bits — enough to change the commands of this episode. With the reference given the
-// obstacles as the C ABI gets them, the two filters agree exactly again: the obstacles' hull
-// construction is the only difference.
+// The scenarios' scene-object obstacles (container cylinders, balls, the laptop) are polytopes
+// moved into the world (ConvexPolytope::transformed) while the C ABI rebuilds each from its
+// vertices (from_vertices): the same vertices, facets, edge directions and centroid equal only to
+// the last bits — enough to change the commands of a long episode (table4_containers at torque
+// level, random_00000001 at torque level since held objects have obstacle rows). With the
+// reference given the obstacles as the C ABI gets them, the two filters agree exactly: the
+// obstacles' hull construction is the only difference.
 TEST(CapiEpisode, SameCommandsWithTheObstaclesAsTheCAbiGetsThem) {
   const Scenario sc = table4_scenario(cell_file().cell(), "table4_containers", 6.0);
   expect_peers(sc, as_the_c_abi_gets_it(sc.env), FilterLevel::kTorque, FilterMode::kSem);

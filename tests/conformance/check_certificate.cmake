@@ -41,7 +41,7 @@ foreach(obj compute_latency_us wakeup_jitter_us compute_cpu_us)
   endforeach()
 endforeach()
 foreach(path "platform;kernel" "platform;cpu_model" "realtime;sched_fifo;granted" "realtime;mlockall;granted"
-             "realtime;affinity;granted" "violations;violating_steps;C_sem" "table4;rows" "episodes" "thresholds" "qp;iterations_max"
+             "realtime;affinity;granted" "violations;judge;violating_steps;C_sem" "violations;judge;silent_steps_all_runs;C_self" "violations;filter_rows;violating_steps;C_sem" "table4;rows" "episodes" "thresholds" "qp;iterations_max"
              "outcomes;fallback" "histograms;compute_latency_us;counts")
   string(JSON v ERROR_VARIABLE e GET "${cert}" ${path})
   if(e)
