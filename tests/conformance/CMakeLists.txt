@@ -59,3 +59,5 @@ set_tests_properties(conformance_quick conformance_inject_allocation conformance
 semsafe_add_test(conformance_scenario_test SOURCES scenario_test.cpp LIBS semsafe_conformance_lib LABELS conformance)
 # The Episode's filter under test (the C ABI) against a plain C++ CellFilter loop: equal command digests.
 semsafe_add_test(conformance_capi_episode_test SOURCES capi_episode_test.cpp LIBS semsafe_conformance_lib LABELS conformance)
+# The coverage holes the independent judge found, each shown with the filter blind to it and closed.
+semsafe_add_test(conformance_judge_holes_test SOURCES judge_holes_test.cpp LIBS semsafe_conformance_lib LABELS conformance)
