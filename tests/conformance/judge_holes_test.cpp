@@ -8,6 +8,7 @@
 //     base that its upper arm sweeps through when the arm turns.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "judge.hpp"
@@ -166,6 +167,78 @@ TEST(JudgeHoles, StaticObstaclesAreKeptFromEveryLink) {
     EXPECT_EQ(built.violating_steps[2], 0) << built.describe();
     EXPECT_EQ(built.silent_total(), 0) << built.describe();
   }
+}
+
+// Velocity level after a saturating nominal: a NaN joint command for 10 steps (rejected), then
+// ±10⁶ rad/s alternating for 10 steps, then the task again, the UR5e carrying a filled cup over the
+// laptop (table4_electronics, Sem-CBF with the scene's rules). The judge must find neither a
+// violation nor a silent step: the filter's command stays one the plant can follow.
+TEST(JudgeHoles, VelocityLevelAfterASaturatingNominal) {
+  const Scenario sc = table4_scenario(cell(), "table4_electronics", 6.0);
+  const FilterSettings settings;
+  CellFilter filter(cell(), FilterLevel::kVelocity, settings, sc.env);
+  sem::SceneBuffer buffer(sem::SceneCapacity{}, 1e9);
+  buffer.publish(sc.scene, sc.rules);
+  filter.attach_scene(&buffer);
+  judge::Options jo;
+  jo.level = FilterLevel::kVelocity;
+  judge::Judge jg(cell_path(), sc.scene, sc.rules, sc.env, jo);
+  sim::SimSettings ss;
+  ss.hard_stops = false;
+  sim::CellSimulator plant(cell(), ss);
+  const int n = cell().total_dof();
+  Eigen::VectorXd q = sc.q0, qd = Eigen::VectorXd::Zero(n), cmd = Eigen::VectorXd::Zero(n);
+  ASSERT_EQ(plant.set_state(q, qd), sim::Status::kOk);
+  for (int a = 0; a < 2; ++a) {
+    plant.set_mode(a, sim::ActuationMode::kVelocity);
+    plant.set_velocity_bandwidth(a, 500.0);
+  }
+  Mat3 down;
+  down << 1, 0, 0, 0, -1, 0, 0, 0, -1;
+  Nominal task, joint;
+  task.targets.resize(2);
+  joint.source = Nominal::Source::kJointCommand;
+  const int steps = static_cast<int>(std::lround(sc.duration_s / settings.period_s));
+  std::uint32_t events = 0;
+  for (int k = 0; k < steps; ++k) {
+    const double t = k * settings.period_s;
+    plant.get_state(q, qd);
+    for (int a = 0; a < 2; ++a) {  // the scenario's waypoints, piecewise linear
+      const auto& w = sc.waypoints[std::size_t(a)];
+      TaskTarget& tt = task.targets[std::size_t(a)];
+      tt.active = !w.empty();
+      if (w.empty()) continue;
+      Vec3 p = w.back().position;
+      for (std::size_t i = 0; i + 1 < w.size(); ++i)
+        if (t < w[i + 1].t_s) {
+          const double span = w[i + 1].t_s - w[i].t_s;
+          p = w[i].position + (span > 0 ? std::clamp((t - w[i].t_s) / span, 0.0, 1.0) : 1.0) * (w[i + 1].position - w[i].position);
+          break;
+        }
+      tt.position = p;
+      tt.rotation = down;
+    }
+    const bool nan = k >= 500 && k < 510, huge = k >= 510 && k < 520;
+    if (nan) joint.joint_command = Eigen::VectorXd::Constant(n, std::nan(""));
+    if (huge) joint.joint_command = Eigen::VectorXd::Constant(n, (k % 2 ? 1e6 : -1e6));
+    const StepStatus st = filter.step(q, qd, nan || huge ? joint : task, cmd);
+    const Diagnostics& d = filter.diagnostics();
+    judge::FilterReport f;
+    f.present = true;
+    for (std::size_t c = 0; c < 4; ++c) f.h_min[c] = d.h_min[c];
+    f.flagged = st != StepStatus::kOk || d.outcome == FilterOutcome::kSlack || d.outcome == FilterOutcome::kFallback;
+    f.outcome = static_cast<int>(d.outcome);
+    jg.observe(q.data(), qd.data(), cmd.data(), t, f);
+    plant.set_command(cmd);
+    plant.step(settings.period_s);
+    events |= plant.events(0).last_step | plant.events(1).last_step;
+  }
+  const judge::Report& r = jg.report();
+  EXPECT_EQ(r.silent_total(), 0) << r.describe();
+  for (int c = 0; c < 4; ++c) EXPECT_EQ(r.violating_steps[std::size_t(c)], 0) << judge::category_name(c) << "\n" << r.describe();
+  // the commands stay within the joint velocity limits (judged above as C_lim): the plant clamps
+  // at most at the limit itself
+  RecordProperty("plant_events", std::to_string(events));
 }
 
 }  // namespace
