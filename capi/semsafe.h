@@ -248,7 +248,7 @@ typedef struct semsafe_filter_settings_t {
   double semantic_robustness_m;      /* C_sem distance rows act this far inside the rule's boundary [m] (≥ 0) */
   int32_t max_semantic_rows;         /* rows reserved for C_sem (≥ 0; default 256; fixed at creation) */
   /* --- appended in 0.1 --- */
-  double semantic_speed_robustness;  /* torque level: C_sem speed/momentum rows act this fraction of their bound below it ([0, 0.5]; default 0.01) */
+  double semantic_speed_robustness;  /* C_sem speed/momentum rows act this fraction of their bound below it ([0, 0.5]; default 0.01) */
 } semsafe_filter_settings_t;
 /* Fills the defaults of the C++ FilterSettings (and struct_size). NULL is ignored. [rt] */
 SEMSAFE_API void semsafe_filter_settings_default(semsafe_filter_settings_t* settings);

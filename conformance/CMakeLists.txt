@@ -38,3 +38,10 @@ set_target_properties(semsafe-conformance PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${
 
 install(TARGETS semsafe-conformance RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 install(FILES plot_certificate.py DESTINATION ${CMAKE_INSTALL_DATADIR}/semsafe/conformance)
+
+# --- semsafe-soak: randomized adversarial episodes by family, judged by the independent judge ------
+add_executable(semsafe-soak soak_main.cpp)
+target_link_libraries(semsafe-soak PRIVATE semsafe_conformance_lib semsafe::semsafe semsafe::core Threads::Threads nlohmann_json::nlohmann_json)
+target_compile_options(semsafe-soak PRIVATE ${SEMSAFE_WARNING_FLAGS})
+set_target_properties(semsafe-soak PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
+install(TARGETS semsafe-soak RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

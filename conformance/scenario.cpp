@@ -94,7 +94,8 @@ semsafe_filter_settings_t to_c_settings(const FilterSettings& s, const Environme
                   {"far_field_distance_m", s.far_field_distance_m, d.far_field_distance_m},
                   {"task_force_max_N", s.task_force_max_N, d.task_force_max_N},
                   {"manipulability_min", s.manipulability_min, d.manipulability_min},
-                  {"geometric_robustness_m", s.geometric_robustness_m, d.geometric_robustness_m}};
+                  {"geometric_robustness_m", s.geometric_robustness_m, d.geometric_robustness_m},
+                  {"semantic_tilt_robustness_rad", s.semantic_tilt_robustness_rad, d.semantic_tilt_robustness_rad}};
   for (const auto& f : cpp_only)
     if (!(f.value == f.fallback))
       throw Error(ErrorCode::kInvalidArgument, std::string("Episode: FilterSettings::") + f.name +

@@ -582,7 +582,7 @@ struct Judge::Impl {
       if (!(cat[ci] < -tol)) continue;
       ++report.violating_steps[ci];
       if (report.first_step[ci] < 0) report.first_step[ci] = step;
-      silent[ci] = f.present && f.enforced[ci] && !f.flagged && f.h_min[ci] >= -tol;
+      silent[ci] = f.present && f.enforced[ci] && !f.flagged && f.h_min[ci] >= 0.0;
       if (silent[ci]) ++report.silent_steps[ci];
     }
     for (std::size_t i = 0; i < cons.size(); ++i) {

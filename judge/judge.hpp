@@ -26,8 +26,8 @@
 //          inside the workspace box when enabled;
 //   C_sem  every active merged rule and the scene's TCP/elbow speed and momentum limits.
 // A step violates a constraint when its value is below −tolerance. A step is a *silent violation*
-// when the judge sees a violation in a category the filter enforces while the filter reported no
-// violation in that category (its h_min ≥ −tolerance) and neither slack nor a fallback.
+// when the judge sees a violation in a category the filter enforces while the filter reported
+// h_min ≥ 0 in that category (it saw nothing wrong) and neither slack nor a fallback.
 //
 // Set-up allocates and throws semsafe::Error with the file and field. observe() allocates nothing
 // after the first call with the same sizes and never throws; it is meant for offline use (after an

@@ -55,7 +55,7 @@ scope=${SEMSAFE_ASAN_SCOPE:-full}
 case "$scope" in
   full) scope_args=(-DSEMSAFE_TEST_ONLY=) ;;
   core) scope_args=(-DSEMSAFE_WITH_RTDE=OFF -DSEMSAFE_WITH_DDS=OFF -DSEMSAFE_WITH_PERCEPTION=OFF -DSEMSAFE_WITH_VLA=OFF
-                    "-DSEMSAFE_TEST_ONLY=model;dynamics;geometry;qp;sim;semantics;filter;capi") ;;
+                    "-DSEMSAFE_TEST_ONLY=model;dynamics;geometry;qp;sim;semantics;filter;capi;judge") ;;
   *) echo "[sanitize] SEMSAFE_ASAN_SCOPE must be full or core, not '$scope'" >&2; exit 2 ;;
 esac
 echo "[sanitize] scope: $scope"

@@ -36,7 +36,8 @@ void SemanticRowBuilder::held_pair_row(const BarrierContext& ctx, int arm_a, con
   add_point_gradient(aa, aa.tcp_link, pa, r.normal, -1.0, grad);
   double bias = 0.0;
   if (ctx.level() == FilterLevel::kTorque) bias = point_bias(ab, link_b, pb, r.normal) - point_bias(aa, aa.tcp_link, pa, r.normal);
-  out.emit(row, BarrierCategory::kSelf, h - s.geometric_robustness_m, 0.0, bias, *ctx.qd);
+  // a held object is a polytope whose witness switches between vertices: the polytope rows' margin
+  out.emit(row, BarrierCategory::kSelf, h - s.semantic_robustness_m, 0.0, bias, *ctx.qd);
 }
 
 void SemanticRowBuilder::held_body_rows(const BarrierContext& ctx, const sem::CompiledScene& scene, RowEmitter& out) noexcept {

@@ -48,9 +48,10 @@ void SemanticRowBuilder::distance_row(const BarrierContext& ctx, const geometry:
       bias = (hdot_eps - grad.dot(*ctx.qd)) / BarrierContext::kDriftEps;
     }
   }
-  // the row keeps a small robustness margin inside the rule's boundary; diagnostics report h
-  const double robustness = category == BarrierCategory::kSemantic ? s.semantic_robustness_m : s.geometric_robustness_m;
-  out.emit(row, category, h - robustness, 0.0, bias, *ctx.qd);
+  // the row keeps a small robustness margin inside the boundary (polytope witnesses switch between
+  // vertices, the same for a rule's region and a held object's obstacle or table rows); diagnostics
+  // report h
+  out.emit(row, category, h - s.semantic_robustness_m, 0.0, bias, *ctx.qd);
 }
 
 // A weighted sum of point velocities s = Σ wᵢ v(pᵢ) (a TCP or elbow speed: one point, w = 1; an
@@ -84,8 +85,10 @@ void SemanticRowBuilder::speed_rows(const BarrierContext& ctx, int arm_index, st
     for (const WeightedPoint& wp : pts) add_point_gradient(a, wp.link, wp.p, e, wp.w, grad);  // grad·q̇ = sign·s_axis
     const ClassK& ck = s.class_k[static_cast<std::size_t>(BarrierCategory::kSemantic)];
     if (!torque) {
+      // the commanded speed, the fraction ε inside the bound: the drive follows q̇_cmd within a
+      // period, not exactly, and the measured speed is what the rule is about
       rows.A.row(row) = -grad.transpose();
-      rows.b[row] = -v_allow;
+      rows.b[row] = -(1.0 - s.semantic_speed_robustness) * v_allow;
     } else {
       // ḣ = −sign·ṡ_axis = −grad M⁻¹(Γ − nle) − sign·(Σ wᵢ J̇q̇ᵢ)_axis ≥ −γ (h − ε v_allow): the row
       // acts the fraction ε = semantic_speed_robustness of the bound inside it

@@ -53,7 +53,9 @@ void SemanticRowBuilder::rule_rows(const BarrierContext& ctx, const sem::Compile
         const Vec3 alpha_b = point_bias_acceleration(*aw.model, d, tcp_link, T.translation()).tail<3>();
         bias = z.dot(om.cross(om.cross(u))) + alpha_b.dot(w);  // ḧ at q̈ = 0
       }
-      out.emit(row, BarrierCategory::kSemantic, h, 0.0, bias, *ctx.qd);
+      // the row keeps the tilt semantic_tilt_robustness_rad inside the limit; diagnostics report h
+      const double h_row = u.dot(z) - std::cos(std::max(0.0, rule.max_tilt_rad - out.params().semantic_tilt_robustness_rad));
+      out.emit(row, BarrierCategory::kSemantic, h_row, 0.0, bias, *ctx.qd);
       break;
     }
     case sem::RuleType::kSpeedNear: {

@@ -61,3 +61,15 @@ semsafe_add_test(conformance_scenario_test SOURCES scenario_test.cpp LIBS semsaf
 semsafe_add_test(conformance_capi_episode_test SOURCES capi_episode_test.cpp LIBS semsafe_conformance_lib LABELS conformance)
 # The coverage holes the independent judge found, each shown with the filter blind to it and closed.
 semsafe_add_test(conformance_judge_holes_test SOURCES judge_holes_test.cpp LIBS semsafe_conformance_lib LABELS conformance)
+
+# semsafe-soak: 250 seeds × both levels = 500 randomized adversarial episodes in five families,
+# judged by the independent judge (≈ 2.5 min on 2 cores); fails on any silent violation. Under the
+# sanitizers a tenth (they check memory and UB, not statistics).
+if(NOT SEMSAFE_SANITIZED_TESTS)
+  set(_soak_seeds 250)
+else()
+  set(_soak_seeds 25)
+endif()
+add_test(NAME soak_judged COMMAND $<TARGET_FILE:semsafe-soak> --episodes ${_soak_seeds} --level both --seed 1 --jobs 2
+                                  --out ${_out}/soak --fail-on silent)
+set_tests_properties(soak_judged PROPERTIES LABELS "conformance;soak" TIMEOUT 1800)

@@ -1,0 +1,319 @@
+// semsafe-soak: randomized adversarial closed-loop episodes on the built-in simulator, each judged
+// by the independent judge (judge/), grouped by family, with a JSON and a Markdown report.
+//
+//   semsafe-soak [--episodes N] [--seed S] [--level velocity|torque|both] [--out DIR] [--jobs J]
+//                [--seconds T] [--fail-on silent|violations] [--cell FILE]
+//
+// Families (episode i runs family i mod 5, seeded with S + i; every episode is Sem-CBF through the
+// C ABI, as vendors link it):
+//   random_rules      random rules from the rule base on random clutter (the conformance generator)
+//   swap_holding      both arms swap places while holding what the scene gives them, so that they
+//                     (and their held objects) must pass each other
+//   keep_out_target   an arm's target lies inside an object it must keep out of
+//   liquid_over       the UR5e carries the filled cup to a target jittered around and beyond the
+//                     laptop (Table 4's electronics scene)
+//   stale_scene       random episodes whose scene is never refreshed and goes stale after 0.3–1 s
+// Exit status: 0 when no episode violated silently (and, with --fail-on violations, none violated
+// at all), 3 otherwise, 1 on errors, 2 on bad arguments.
+#include <algorithm>
+#include <array>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+#include <mutex>
+#include <nlohmann/json.hpp>
+#include <random>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "scenario.hpp"
+#include "semsafe/version.hpp"
+
+namespace {
+
+using namespace semsafe;
+using namespace semsafe::conformance;
+namespace sem = semsafe::semantics;
+using nlohmann::json;
+
+const char* kFamilies[] = {"random_rules", "swap_holding", "keep_out_target", "liquid_over", "stale_scene"};
+constexpr int kNumFamilies = 5;
+const char* kCat[4] = {"C_lim", "C_self", "C_env", "C_sem"};
+
+struct Job {
+  int index = 0;
+  int family = 0;
+  FilterLevel level = FilterLevel::kTorque;
+  std::uint64_t seed = 0;
+};
+
+struct Outcome {
+  Job job;
+  std::string name;
+  EpisodeStats stats;
+  std::string worst;  // the judge's worst violated constraint (empty: none)
+  std::string error;
+};
+
+Vec3 tcp_at(const Cell& cell, const Eigen::VectorXd& q, int arm) {
+  sim::CellSimulator s(cell);
+  if (s.set_state(q, Eigen::VectorXd::Zero(q.size())) != sim::Status::kOk) return Vec3::Zero();
+  return s.tcp_pose(arm).translation();
+}
+
+// The scenario of one job (deterministic in its seed).
+Scenario make_scenario(const Cell& cell, const Job& j, double seconds, double& max_age) {
+  std::mt19937_64 rng(j.seed * 0x9e3779b97f4a7c15ull + static_cast<std::uint64_t>(j.family));
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  max_age = 1e9;
+  switch (j.family) {
+    case 1: {  // swap_holding
+      Scenario sc = random_scenario(cell, j.seed, seconds);
+      const Vec3 p0 = tcp_at(cell, sc.q0, 0), p1 = tcp_at(cell, sc.q0, 1);
+      sc.waypoints[0] = {{0.1 * seconds, p1 + Vec3(0.05 * u(rng), 0.05 * u(rng), 0.05 * u(rng))}};
+      sc.waypoints[1] = {{0.1 * seconds, p0 + Vec3(0.05 * u(rng), 0.05 * u(rng), 0.05 * u(rng))}};
+      sc.name = "swap_" + sc.name;
+      return sc;
+    }
+    case 2: {  // keep_out_target
+      Scenario sc = random_scenario(cell, j.seed, seconds);
+      for (const sem::MergedRule& r : sc.rules.rules) {
+        if (!r.active || r.rule.type != sem::RuleType::kKeepOut || r.object_index < 0) continue;
+        const sem::SceneObject& o = sc.scene.objects[static_cast<std::size_t>(r.object_index)];
+        if (sc.scene.holder_of(r.object_index) >= 0) continue;
+        const int a = r.rule.subject.arm;
+        if (a < 0 || a > 1) continue;
+        const Vec3 c = o.pose * o.shape.centroid();
+        sc.waypoints[static_cast<std::size_t>(a)] = {{0.2 * seconds, c}};
+        break;
+      }
+      sc.name = "keepout_" + sc.name;
+      return sc;
+    }
+    case 3: {  // liquid_over
+      Scenario sc = table4_scenario(cell, "table4_electronics", seconds);
+      for (Waypoint& w : sc.waypoints[0]) w.position += Vec3(0.15 * u(rng), 0.15 * u(rng), 0.05 * u(rng));
+      char b[32];
+      std::snprintf(b, sizeof b, "liquid_over_%08llx", static_cast<unsigned long long>(j.seed));
+      sc.name = b;
+      sc.seed = j.seed;
+      return sc;
+    }
+    case 4: {  // stale_scene
+      Scenario sc = random_scenario(cell, j.seed, seconds);
+      max_age = 0.3 + 0.35 * (u(rng) + 1.0);
+      sc.name = "stale_" + sc.name;
+      return sc;
+    }
+    default: return random_scenario(cell, j.seed, seconds);
+  }
+}
+
+Outcome run_job(const CellFile& cf, const Job& j, double seconds) {
+  Outcome o;
+  o.job = j;
+  try {
+    double max_age = 1e9;
+    const Scenario sc = make_scenario(cf.cell(), j, seconds, max_age);
+    o.name = sc.name;
+    Episode e(cf, sc, j.level, FilterMode::kSem, max_age);
+    while (!e.done()) e.step();
+    e.run_judge();
+    o.stats = e.stats();
+    const judge::Report& r = e.judge_report();
+    double worst = 0.0;
+    for (const judge::ConstraintStats& c : r.constraints)
+      if (c.violating_steps > 0 && c.min_value < worst) {
+        worst = c.min_value;
+        o.worst = c.name;
+      }
+  } catch (const std::exception& ex) {
+    o.error = ex.what();
+  }
+  return o;
+}
+
+struct Family {
+  int episodes = 0, steps = 0, tasks = 0, slack = 0, fallback = 0, invalid = 0, errors = 0;
+  std::array<long long, 4> violating{}, silent{};
+  int worst_index = -1;  // the outcome with the smallest judged value
+  double worst_value = std::numeric_limits<double>::infinity();
+};
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  int episodes = 100, jobs = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  std::uint64_t seed = 1;
+  std::string level = "both", out_dir = "soak-out", fail_on = "silent";
+  std::string cell_path = shipped_models_dir() + "/cells/dual_ur.json";
+  double seconds = 4.0;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    const bool has = i + 1 < argc;
+    if (a == "--episodes" && has) episodes = std::atoi(argv[++i]);
+    else if (a == "--seed" && has) seed = std::strtoull(argv[++i], nullptr, 10);
+    else if (a == "--level" && has) level = argv[++i];
+    else if (a == "--out" && has) out_dir = argv[++i];
+    else if (a == "--jobs" && has) jobs = std::atoi(argv[++i]);
+    else if (a == "--seconds" && has) seconds = std::atof(argv[++i]);
+    else if (a == "--fail-on" && has) fail_on = argv[++i];
+    else if (a == "--cell" && has) cell_path = argv[++i];
+    else {
+      std::printf("usage: semsafe-soak [--episodes N] [--seed S] [--level velocity|torque|both] [--out DIR] [--jobs J]\n"
+                  "                    [--seconds T] [--fail-on silent|violations] [--cell FILE]\n");
+      return a == "--help" ? 0 : 2;
+    }
+  }
+  if (episodes < 1 || episodes > 1000000 || jobs < 1 || jobs > 64 || !(seconds > 0.0 && seconds <= 60.0) ||
+      (level != "both" && level != "torque" && level != "velocity") || (fail_on != "silent" && fail_on != "violations")) {
+    std::fprintf(stderr, "semsafe-soak: bad arguments (--episodes 1..10^6, --jobs 1..64, --seconds (0, 60], --level, --fail-on)\n");
+    return 2;
+  }
+  try {
+    const CellFile cf(cell_path);
+    std::vector<Job> todo;
+    for (int i = 0; i < episodes; ++i) {
+      const int levels = level == "both" ? 2 : 1;
+      for (int l = 0; l < levels; ++l) {
+        Job j;
+        j.index = static_cast<int>(todo.size());
+        j.family = i % kNumFamilies;
+        j.seed = seed + static_cast<std::uint64_t>(i);
+        j.level = level == "velocity" || (level == "both" && l == 0) ? FilterLevel::kVelocity : FilterLevel::kTorque;
+        todo.push_back(j);
+      }
+    }
+    std::vector<Outcome> results(todo.size());
+    std::atomic<std::size_t> next{0}, done{0};
+    std::mutex print_mu;
+    const auto t0 = std::chrono::steady_clock::now();
+    auto worker = [&] {
+      for (std::size_t k = next++; k < todo.size(); k = next++) {
+        results[k] = run_job(cf, todo[k], seconds);
+        const std::size_t d = ++done;
+        std::lock_guard<std::mutex> lk(print_mu);
+        const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        const int width = 40, filled = static_cast<int>(width * d / todo.size());
+        std::fprintf(stderr, "\r[%.*s%*s] %zu/%zu episodes, %.0f s, ~%.0f s left ", filled, "########################################",
+                     width - filled, "", d, todo.size(), el, el / static_cast<double>(d) * static_cast<double>(todo.size() - d));
+      }
+    };
+    std::vector<std::thread> pool;
+    for (int t = 0; t < jobs; ++t) pool.emplace_back(worker);
+    for (std::thread& t : pool) t.join();
+    std::fprintf(stderr, "\n");
+
+    // --- per family and level ---
+    std::array<std::array<Family, kNumFamilies>, 2> fam{};
+    long long silent_total = 0, violating_total = 0;
+    json eps = json::array();
+    for (std::size_t k = 0; k < results.size(); ++k) {
+      const Outcome& o = results[k];
+      Family& f = fam[o.job.level == FilterLevel::kTorque ? 1 : 0][static_cast<std::size_t>(o.job.family)];
+      ++f.episodes;
+      json je = {{"family", kFamilies[o.job.family]}, {"level", o.job.level == FilterLevel::kTorque ? "torque" : "velocity"},
+                 {"seed", o.job.seed}, {"name", o.name}};
+      if (!o.error.empty()) {
+        ++f.errors;
+        je["error"] = o.error;
+        eps.push_back(je);
+        continue;
+      }
+      const EpisodeStats& s = o.stats;
+      f.steps += s.steps;
+      f.tasks += s.task_completed;
+      f.slack += s.slack;
+      f.fallback += s.fallback;
+      f.invalid += s.invalid;
+      json viol, silent, minv;
+      for (std::size_t c = 0; c < 4; ++c) {
+        f.violating[c] += s.judge.violating[c];
+        f.silent[c] += s.judge.silent[c];
+        silent_total += s.judge.silent[c];
+        violating_total += s.judge.violating[c];
+        viol[kCat[c]] = s.judge.violating[c];
+        silent[kCat[c]] = s.judge.silent[c];
+        minv[kCat[c]] = std::isfinite(s.judge.min_value[c]) ? json(s.judge.min_value[c]) : json(nullptr);
+        // the worst episode: the smallest value in length units (C_self, C_env, C_sem)
+        if (c > 0 && s.judge.min_value[c] < f.worst_value) {
+          f.worst_value = s.judge.min_value[c];
+          f.worst_index = static_cast<int>(k);
+        }
+      }
+      je["steps"] = s.steps;
+      je["judge"] = {{"violating_steps", viol}, {"silent_steps", silent}, {"min_value", minv}, {"worst_violated", o.worst}};
+      je["outcomes"] = {{"slack", s.slack}, {"fallback", s.fallback}, {"invalid", s.invalid}};
+      je["task_completed"] = s.task_completed;
+      eps.push_back(je);
+    }
+    std::filesystem::create_directories(out_dir);
+    json fj = json::array();
+    std::ostringstream md;
+    md << "# semsafe-soak report\n\n" << results.size() << " episodes (" << episodes << " seeds × " << (level == "both" ? "2 levels" : level)
+       << "), seed " << seed << ", " << seconds << " s each, Sem-CBF through the C ABI, judged by the independent judge (judge/).\n\n"
+       << "| family | level | episodes | steps | C_sem | C_env | C_self | C_lim | silent | slack steps | fallback steps | tasks | worst episode (min clearance) |\n"
+          "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+    for (int l = 0; l < 2; ++l)
+      for (int fi = 0; fi < kNumFamilies; ++fi) {
+        const Family& f = fam[static_cast<std::size_t>(l)][static_cast<std::size_t>(fi)];
+        if (f.episodes == 0) continue;
+        const std::string lv = l ? "torque" : "velocity";
+        const long long sil = f.silent[0] + f.silent[1] + f.silent[2] + f.silent[3];
+        const std::string worst = f.worst_index >= 0 ? results[static_cast<std::size_t>(f.worst_index)].name : "";
+        json jf = {{"family", kFamilies[fi]}, {"level", lv}, {"episodes", f.episodes}, {"steps", f.steps}, {"tasks_completed", f.tasks},
+                   {"slack_steps", f.slack}, {"fallback_steps", f.fallback}, {"invalid_steps", f.invalid}, {"errors", f.errors},
+                   {"worst_episode", worst}, {"worst_min_value", std::isfinite(f.worst_value) ? json(f.worst_value) : json(nullptr)}};
+        for (std::size_t c = 0; c < 4; ++c) {
+          jf["violating_steps"][kCat[c]] = f.violating[c];
+          jf["silent_steps"][kCat[c]] = f.silent[c];
+        }
+        fj.push_back(jf);
+        char line[512];
+        std::snprintf(line, sizeof line, "| %s | %s | %d | %d | %lld | %lld | %lld | %lld | %lld | %d | %d | %d | %s (%.4f) |\n", kFamilies[fi], lv.c_str(),
+                      f.episodes, f.steps, f.violating[3], f.violating[2], f.violating[1], f.violating[0], sil, f.slack, f.fallback, f.tasks,
+                      worst.c_str(), std::isfinite(f.worst_value) ? f.worst_value : NAN);
+        md << line;
+      }
+    md << "\nViolating steps are the judge's (a constraint below −1e-4); silent steps are violations the filter neither reported nor "
+          "flagged (slack, fallback).\n";
+    const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    json report = {{"schema", "semsafe.soak/1"},
+                   {"semsafe_version", SEMSAFE_VERSION_STRING},
+                   {"episodes", results.size()},
+                   {"seed", seed},
+                   {"seconds", seconds},
+                   {"level", level},
+                   {"jobs", jobs},
+                   {"elapsed_s", elapsed},
+                   {"violating_steps_total", violating_total},
+                   {"silent_steps_total", silent_total},
+                   {"families", fj},
+                   {"episode_results", eps}};
+    std::ofstream(out_dir + "/soak.json") << report.dump(1) << "\n";
+    std::ofstream(out_dir + "/soak.md") << md.str();
+    std::printf("%s\nsemsafe-soak: %zu episodes in %.0f s; judge: %lld violating steps, %lld silent; report: %s/soak.md, %s/soak.json\n",
+                md.str().c_str(), results.size(), elapsed, violating_total, silent_total, out_dir.c_str(), out_dir.c_str());
+    int errors = 0;
+    for (const Outcome& o : results) errors += !o.error.empty();
+    if (errors) {
+      std::fprintf(stderr, "semsafe-soak: %d episodes failed to run (see soak.json)\n", errors);
+      return 1;
+    }
+    if (silent_total > 0 || (fail_on == "violations" && violating_total > 0)) {
+      std::printf("FAIL: %s\n", silent_total > 0 ? "silent violations" : "violations");
+      return 3;
+    }
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "semsafe-soak: error: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}
