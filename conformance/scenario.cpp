@@ -436,6 +436,17 @@ Scenario random_scenario(const Cell& cell, std::uint64_t seed, double duration_s
   throw Error(ErrorCode::kInvalidArgument, "random_scenario: no admissible draw for seed " + std::to_string(seed));
 }
 
+Vec3 waypoint_target(const std::vector<Waypoint>& w, double t) noexcept {
+  for (std::size_t i = 0; i + 1 < w.size(); ++i) {
+    if (t < w[i + 1].t_s) {
+      const double span = w[i + 1].t_s - w[i].t_s;
+      const double s = span > 0.0 ? std::clamp((t - w[i].t_s) / span, 0.0, 1.0) : 1.0;
+      return (1.0 - s) * w[i].position + s * w[i + 1].position;
+    }
+  }
+  return w.back().position;
+}
+
 // ---------------------------------------------------------------------------------------------
 // Episode
 // ---------------------------------------------------------------------------------------------
@@ -561,16 +572,7 @@ void Episode::prepare() noexcept {
       ct.active = 0;
       continue;
     }
-    // piecewise-linear in time through the waypoints, holding the last
-    Vec3 p = w.back().position;
-    for (std::size_t i = 0; i + 1 < w.size(); ++i) {
-      if (t < w[i + 1].t_s) {
-        const double span = w[i + 1].t_s - w[i].t_s;
-        const double s = span > 0.0 ? std::clamp((t - w[i].t_s) / span, 0.0, 1.0) : 1.0;
-        p = (1.0 - s) * w[i].position + s * w[i + 1].position;
-        break;
-      }
-    }
+    const Vec3 p = waypoint_target(w, t);
     tt.active = true;
     tt.position = p;
     tt.rotation = down_;

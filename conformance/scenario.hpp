@@ -55,6 +55,10 @@ struct Waypoint {
   Vec3 position = Vec3::Zero();
 };
 
+// The target of one arm at time t [s]: piecewise linear through the waypoints, holding the first
+// before its time and the last after it. `waypoints` must not be empty. noexcept, no allocation.
+Vec3 waypoint_target(const std::vector<Waypoint>& waypoints, double t) noexcept;
+
 struct Scenario {
   std::string name;         // "table4_electronics", "random_0000002a"
   std::string description;  // one line for people

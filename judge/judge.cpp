@@ -168,32 +168,23 @@ struct Judge::Impl {
     for (std::size_t ai = 0; ai < cell.arms.size(); ++ai) {
       const detail::ArmSpec& arm = cell.arms[ai];
       const int a = static_cast<int>(ai);
-      for (int j = 0; j < arm.dof; ++j)
-        for (const detail::Shape& s : arm.link_shapes[static_cast<std::size_t>(j)]) {
-          Body b;
-          b.arm = a;
-          b.link = j;
-          b.carrier = j + 1;
-          b.a = s.a;
-          b.b = s.b;
-          b.radius = s.radius;
-          b.fcl = detail::capsule_body(s.a, s.b, s.radius);
-          b.name = arm.name + "/" + s.name;
-          bodies.push_back(std::move(b));
-        }
-      for (const detail::Shape& s : arm.tool_shapes) {
+      // a link or tool capsule on carrier frame `carrier`, paired as link `link`
+      auto capsule = [&](const detail::Shape& s, int link, int carrier, bool tool) {
         Body b;
         b.arm = a;
-        b.link = arm.dof - 1;
-        b.carrier = arm.dof;
-        b.tool = true;
+        b.link = link;
+        b.carrier = carrier;
+        b.tool = tool;
         b.a = s.a;
         b.b = s.b;
         b.radius = s.radius;
         b.fcl = detail::capsule_body(s.a, s.b, s.radius);
         b.name = arm.name + "/" + s.name;
         bodies.push_back(std::move(b));
-      }
+      };
+      for (int j = 0; j < arm.dof; ++j)
+        for (const detail::Shape& s : arm.link_shapes[static_cast<std::size_t>(j)]) capsule(s, j, j + 1, false);
+      for (const detail::Shape& s : arm.tool_shapes) capsule(s, arm.dof - 1, arm.dof, true);
       const int held = scene.held_by(a);
       if (held >= 0) {
         const Object& o = objects[static_cast<std::size_t>(held)];

@@ -208,14 +208,7 @@ TEST(JudgeHoles, VelocityLevelAfterASaturatingNominal) {
       TaskTarget& tt = task.targets[std::size_t(a)];
       tt.active = !w.empty();
       if (w.empty()) continue;
-      Vec3 p = w.back().position;
-      for (std::size_t i = 0; i + 1 < w.size(); ++i)
-        if (t < w[i + 1].t_s) {
-          const double span = w[i + 1].t_s - w[i].t_s;
-          p = w[i].position + (span > 0 ? std::clamp((t - w[i].t_s) / span, 0.0, 1.0) : 1.0) * (w[i + 1].position - w[i].position);
-          break;
-        }
-      tt.position = p;
+      tt.position = waypoint_target(w, t);
       tt.rotation = down;
     }
     const bool nan = k >= 500 && k < 510, huge = k >= 510 && k < 520;

@@ -111,6 +111,13 @@ int find(const Judge& j, const std::string& name) {
   return -1;
 }
 
+// The last evaluate()'s value of the constraint named `name` (NaN and a failure when absent).
+double value(const Judge& j, const std::string& name) {
+  const int k = find(j, name);
+  EXPECT_GE(k, 0) << name;
+  return k >= 0 ? j.values()[std::size_t(k)] : NAN;
+}
+
 TEST(Judge, CapsuleDistancesAndTableAgreeWithThePeerModel) {
   const Peer peer;
   semsafe::Environment env;
@@ -222,11 +229,7 @@ TEST(Judge, SemanticPredicatesMatchClosedForms) {
   rules.rules = {na, ko, up};
   Judge judge(cell_path(), s.scene, rules, {}, {});
   judge.evaluate(q.data(), qd.data(), nullptr, 0.0);
-  const auto v = [&](const std::string& n) {
-    const int k = find(judge, n);
-    EXPECT_GE(k, 0) << n;
-    return k >= 0 ? judge.values()[std::size_t(k)] : NAN;
-  };
+  const auto v = [&](const std::string& n) { return value(judge, n); };
   EXPECT_NEAR(v("C_sem not_above(ur5e.held_object, laptop)"), 0.05 - 0.02, 1e-9);
   // keep_out: the boxes' 3-D gap: 0.05 along x and 0.2 − 0.03 − 0.01 along z
   EXPECT_NEAR(v("C_sem keep_out(ur5e.held_object, laptop)"), std::hypot(0.05, 0.16) - 0.01, 1e-6);
@@ -260,11 +263,7 @@ TEST(Judge, SpeedsAndMomentumAgreeWithFiniteDifferencesOfThePeer) {
   rules.limits.normal.momentum_kgmps = 20.0;
   Judge judge(cell_path(), s.scene, rules, {}, {});
   judge.evaluate(q.data(), qd.data(), nullptr, 0.0);
-  const auto v = [&](const std::string& n) {
-    const int k = find(judge, n);
-    EXPECT_GE(k, 0) << n;
-    return k >= 0 ? judge.values()[std::size_t(k)] : NAN;
-  };
+  const auto v = [&](const std::string& n) { return value(judge, n); };
   const double h = 1e-6;
   const Eigen::VectorXd qp = q + h * qd, qm = q - h * qd;
   const double v_tcp = (peer.tcp(qp, 0).translation() - peer.tcp(qm, 0).translation()).norm() / (2 * h);
