@@ -29,8 +29,8 @@
 // when the judge sees a violation in a category the filter enforces while the filter reported
 // h_min ≥ 0 in that category (it saw nothing wrong) and neither slack nor a fallback.
 //
-// Set-up allocates and throws semsafe::Error with the file and field. observe() allocates nothing
-// after the first call with the same sizes and never throws; it is meant for offline use (after an
+// Set-up allocates and throws semsafe::Error with the file and field. evaluate() and observe()
+// allocate (KDL joint arrays, the not_above projections) and are meant for offline use (after an
 // episode), not for the 500 Hz loop.
 #include <Eigen/Core>
 #include <array>
