@@ -108,6 +108,12 @@ semsafe::FilterSettings convert(const semsafe_filter_settings_t& in) {
       fail(SEMSAFE_ERR_INVALID_ARGUMENT, "settings.semantic_speed_robustness must be in [0, 0.5]");
     s.semantic_speed_robustness = in.semantic_speed_robustness;
   }
+  if (SEMSAFE_HAS_FIELD(semsafe_filter_settings_t, size, velocity_tracking_time_s)) {
+    if (!std::isfinite(in.velocity_tracking_time_s)) fail(SEMSAFE_ERR_NOT_FINITE, "settings.velocity_tracking_time_s is not finite");
+    if (!(in.velocity_tracking_time_s >= 0 && in.velocity_tracking_time_s <= 1.0))
+      fail(SEMSAFE_ERR_INVALID_ARGUMENT, "settings.velocity_tracking_time_s must be in [0, 1] s");
+    s.velocity_tracking_time_s = in.velocity_tracking_time_s;
+  }
   return s;
 }
 
@@ -144,6 +150,7 @@ semsafe_filter_settings_t to_c(const semsafe::FilterSettings& s, std::size_t max
   out.semantic_robustness_m = s.semantic_robustness_m;
   out.max_semantic_rows = s.max_semantic_rows;
   out.semantic_speed_robustness = s.semantic_speed_robustness;
+  out.velocity_tracking_time_s = s.velocity_tracking_time_s;
   return out;
 }
 
@@ -447,6 +454,8 @@ semsafe_status_t semsafe_filter_get_diagnostics(const semsafe_filter_t* f_, sems
   full.reduced_mode = f->steps > 0 && d.reduced_mode ? 1 : 0;
   full.acceleration_relaxed = f->steps > 0 && d.acceleration_relaxed ? 1 : 0;
   full.semantic_rows_dropped = f->steps > 0 ? d.semantic_rows_dropped : 0;
+  full.plant_lagging = f->steps > 0 && accepted && d.plant_lagging ? 1 : 0;
+  full.tracking_error = f->steps > 0 ? d.tracking_error : 0.0;
   // only the fields the caller's layout has are written (an older, shorter struct stays intact)
   std::memcpy(out, &full, std::min<std::size_t>(size, sizeof full));
   out->struct_size = size;

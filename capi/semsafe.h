@@ -249,6 +249,10 @@ typedef struct semsafe_filter_settings_t {
   int32_t max_semantic_rows;         /* rows reserved for C_sem (≥ 0; default 256; fixed at creation) */
   /* --- appended in 0.1 --- */
   double semantic_speed_robustness;  /* C_sem speed/momentum rows act this fraction of their bound below it ([0, 0.5]; default 0.01) */
+  /* --- appended in 0.1 --- */
+  double velocity_tracking_time_s;   /* velocity level: the plant's velocity-loop time constant [s] ([0, 1]; default 0 = follows
+                                        within one period). The command stays within acceleration_max · max(period_s, this) of
+                                        the measured q̇, so the plant can follow it; see plant_lagging */
 } semsafe_filter_settings_t;
 /* Fills the defaults of the C++ FilterSettings (and struct_size). NULL is ignored. [rt] */
 SEMSAFE_API void semsafe_filter_settings_default(semsafe_filter_settings_t* settings);
@@ -379,9 +383,15 @@ typedef struct semsafe_diagnostics_t {
   double scene_age_s;            /* age of that scene now [s] (+inf when none) */
   int32_t semantic_rows;         /* C_sem rows assembled in the last step */
   int32_t reduced_mode;          /* 1: some arm ran under the reduced (UR-style) limit set */
-  int32_t acceleration_relaxed;  /* velocity level: acceleration bounds dropped to keep every barrier row hard */
+  int32_t acceleration_relaxed;  /* always 0: the velocity level never drops its acceleration bounds (plant_lagging) */
   /* --- appended in 0.1 --- */
   int32_t semantic_rows_dropped; /* C_sem rows NOT built in the last step because max_semantic_rows was reached (> 0: raise it) */
+  /* --- appended in 0.1 --- */
+  int32_t plant_lagging;         /* velocity level, 1: the measured q̇ departs from the previous command by more than the plant
+                                    can follow in one period (1.5 · acceleration_max · max(period_s, velocity_tracking_time_s)
+                                    + 1e-3 rad/s): a saturated or disturbed velocity loop; the command is bounded from the
+                                    measured q̇ regardless */
+  double tracking_error;         /* velocity level: max over joints of |q̇ − previous command| [rad/s] */
 } semsafe_diagnostics_t;
 /* Copies the diagnostics of the last step. [rt] */
 SEMSAFE_API semsafe_status_t semsafe_filter_get_diagnostics(const semsafe_filter_t* filter, semsafe_diagnostics_t* out);

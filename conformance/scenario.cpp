@@ -128,6 +128,7 @@ semsafe_filter_settings_t to_c_settings(const FilterSettings& s, const Environme
   c.semantic_robustness_m = s.semantic_robustness_m;
   c.max_semantic_rows = s.max_semantic_rows;
   c.semantic_speed_robustness = s.semantic_speed_robustness;
+  c.velocity_tracking_time_s = s.velocity_tracking_time_s;
   return c;
 }
 
@@ -451,14 +452,26 @@ Vec3 waypoint_target(const std::vector<Waypoint>& w, double t) noexcept {
 // Episode
 // ---------------------------------------------------------------------------------------------
 
-Episode::Episode(const CellFile& cf, const Scenario& scenario, FilterLevel level, FilterMode mode, double scene_max_age_s, FilterSettings settings)
+namespace {
+// The velocity filter assumes the drive tracks q̇ within about one control period (a stiff joint
+// velocity loop, as on a UR under speedj); the simulator's loop is set to match.
+constexpr double kPlantVelocityBandwidth = 500.0;  // [rad/s]
+// Unless the caller chose a value, the filter is told the plant's velocity-loop time constant
+// (1 / ω_v), as a vendor would set it.
+FilterSettings matched_to_plant(FilterSettings s) {
+  if (s.velocity_tracking_time_s == 0.0) s.velocity_tracking_time_s = 1.0 / kPlantVelocityBandwidth;
+  return s;
+}
+}  // namespace
+
+Episode::Episode(const CellFile& cf, const Scenario& scenario, FilterLevel level, FilterMode mode, double scene_max_age_s, FilterSettings settings_in)
     : scenario_(scenario),
       level_(level),
       mode_(mode),
-      period_s_(settings.period_s),
+      period_s_(settings_in.period_s),
       rule_context_(sem::RuleContext::for_cell(cf.cell())),
       judge_buffer_(sem::SceneCapacity{}, 1e9),
-      judge_(cf.cell(), level, settings, scenario.env),
+      judge_(cf.cell(), level, matched_to_plant(settings_in), scenario.env),
       plant_(cf.cell(), [] {
         sim::SimSettings ss;
         ss.hard_stops = false;  // the judge detects limit violations; the plant must not hide them
@@ -466,6 +479,7 @@ Episode::Episode(const CellFile& cf, const Scenario& scenario, FilterLevel level
       }()) {
   const Cell& cell = cf.cell();
   check_cell(cell);
+  const FilterSettings settings = matched_to_plant(settings_in);
   // --- the filter under test, through the C ABI ---
   char err[512] = {0};
   const semsafe_filter_settings_t cs = to_c_settings(settings, scenario.env);
@@ -519,9 +533,7 @@ Episode::Episode(const CellFile& cf, const Scenario& scenario, FilterLevel level
     throw Error(ErrorCode::kInvalidArgument, std::string("episode: bad initial state: ") + sim::status_string(s));
   for (int a = 0; a < 2; ++a) {
     plant_.set_mode(a, level == FilterLevel::kTorque ? sim::ActuationMode::kTorque : sim::ActuationMode::kVelocity);
-    // The velocity filter assumes the drive tracks q̇ within about one control period (a stiff
-    // joint velocity loop, as on a UR under speedj); the simulator's loop is set to match.
-    plant_.set_velocity_bandwidth(a, 500.0);
+    plant_.set_velocity_bandwidth(a, kPlantVelocityBandwidth);
   }
   down_ << 1, 0, 0, 0, -1, 0, 0, 0, -1;
   nominal_.targets.resize(2);
@@ -608,6 +620,8 @@ void Episode::finish() noexcept {
   diag_.semantic_rows = c_diag_.semantic_rows;
   diag_.semantic_rows_dropped = c_diag_.semantic_rows_dropped;
   diag_.reduced_mode = c_diag_.reduced_mode != 0;
+  diag_.plant_lagging = c_diag_.plant_lagging != 0;
+  diag_.tracking_error = c_diag_.tracking_error;
   if (c_status_ != SEMSAFE_OK) {
     ++st_.invalid;
     failed_ = true;
@@ -639,6 +653,7 @@ void Episode::finish() noexcept {
   st_.slack += fd.outcome == FilterOutcome::kSlack;
   st_.fallback += fd.outcome == FilterOutcome::kFallback;
   st_.stale += fd.scene_stale;
+  st_.lagging += fd.plant_lagging;
   st_.qp_iterations_sum += fd.qp_iterations;
   st_.qp_iterations_max = std::max(st_.qp_iterations_max, fd.qp_iterations);
   st_.slack_max = std::max(st_.slack_max, fd.slack_max);
@@ -678,7 +693,7 @@ void Episode::record(const Eigen::VectorXd& u) noexcept {
   f.present = mode_ != FilterMode::kNone;  // the no-filter baseline has nothing to be silent about
   for (std::size_t c = 0; c < kNumBarrierCategories; ++c) f.h_min[c] = diag_.h_min[c];
   f.enforced = {true, true, true, mode_ == FilterMode::kSem};
-  f.flagged = c_status_ != SEMSAFE_OK || diag_.outcome == FilterOutcome::kSlack || diag_.outcome == FilterOutcome::kFallback;
+  f.flagged = c_status_ != SEMSAFE_OK || diag_.outcome == FilterOutcome::kSlack || diag_.outcome == FilterOutcome::kFallback || diag_.plant_lagging;
   f.outcome = static_cast<int>(diag_.outcome);
 }
 
@@ -706,6 +721,35 @@ void Episode::run_judge() {
     const std::size_t len = std::min(name.size(), j.worst[c].size() - 1);
     std::copy_n(name.data(), len, j.worst[c].data());
     j.worst[c][len] = '\0';
+  }
+}
+
+void Episode::write_judge_trace(std::ostream& out) {
+  out << "step,t_s,outcome,filter_C_lim,filter_C_self,filter_C_env,filter_C_sem,judge_C_lim,judge_C_self,judge_C_env,judge_C_sem,"
+         "worst_constraint,worst_value\n";
+  const int recorded = std::min(k_ + (failed_ ? 1 : 0), total_steps_);
+  const std::vector<::semsafe::judge::ConstraintStats>& names = verdict_->report().constraints;
+  char buf[64];
+  const auto num = [&](double v) -> const char* {
+    if (!std::isfinite(v) || v >= 1e9) return "";
+    std::snprintf(buf, sizeof buf, "%.6g", v);
+    return buf;
+  };
+  for (int k = 0; k < recorded; ++k) {
+    const std::array<double, kNumBarrierCategories> jv =
+        verdict_->evaluate(traj_q_.col(k).data(), traj_qd_.col(k).data(), traj_u_.col(k).data(), k * period_s_);
+    const ::semsafe::judge::FilterReport& f = traj_filter_[static_cast<std::size_t>(k)];
+    static const char* const kOutcome[] = {"nominal", "modified", "slack", "fallback"};
+    const bool rejected = f.flagged && f.outcome != static_cast<int>(FilterOutcome::kSlack) && f.outcome != static_cast<int>(FilterOutcome::kFallback);
+    out << k << ',' << k * period_s_ << ',' << (rejected ? "invalid" : f.outcome >= 0 && f.outcome < 4 ? kOutcome[f.outcome] : "?");
+    for (std::size_t c = 0; c < kNumBarrierCategories; ++c) out << ',' << num(f.h_min[c]);
+    for (std::size_t c = 0; c < kNumBarrierCategories; ++c) out << ',' << num(jv[c]);
+    const std::vector<double>& v = verdict_->values();
+    std::size_t w = v.size();
+    for (std::size_t i = 0; i < v.size() && i < names.size(); ++i)
+      if (names[i].category > 0 && (w == v.size() || v[i] < v[w])) w = i;
+    if (w < v.size()) out << ',' << names[w].name << ',' << num(v[w]) << '\n';
+    else out << ",,\n";
   }
 }
 

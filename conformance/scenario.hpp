@@ -131,6 +131,8 @@ struct FilterDiagnostics {
   std::uint64_t scene_sequence = 0;
   int semantic_rows = 0, semantic_rows_dropped = 0;
   bool reduced_mode = false;
+  bool plant_lagging = false;   // velocity level: the plant did not follow the previous command
+  double tracking_error = 0.0;  // [rad/s]
 };
 
 // A time step violates a category when its smallest barrier value is below −kViolationTolerance
@@ -160,6 +162,7 @@ struct EpisodeStats {
   // The judge's row that attained h_min, per category ("" = no row), NUL-terminated.
   std::array<std::array<char, 96>, kNumBarrierCategories> worst_row{};
   int nominal = 0, modified = 0, slack = 0, fallback = 0, stale = 0, invalid = 0;
+  int lagging = 0;  // velocity level: steps the filter diagnosed the plant lagging its command
   long long qp_iterations_sum = 0;
   int qp_iterations_max = 0;
   double slack_max = 0.0;
@@ -222,6 +225,10 @@ class Episode {
   void run_judge();
   // The judge's full report (every constraint) of the last run_judge().
   const ::semsafe::judge::Report& judge_report() const noexcept { return verdict_->report(); }
+  // Writes the judged trajectory as CSV, one row per recorded step: step, t_s, the filter's outcome
+  // and h_min per category, the judge's minimum per category, and the judge's smallest C_self /
+  // C_env / C_sem constraint (name, value). Set-up side (allocates, re-evaluates every step).
+  void write_judge_trace(std::ostream& out);
 
  private:
   Vec3 tcp_position(int arm) const noexcept;

@@ -57,6 +57,13 @@ struct FilterGains : BarrierParams {
   // Torque level: use the period's mean acceleration under the held command (predicted one
   // period ahead with the previous command) instead of the instantaneous one in every row.
   bool sampled_data_correction = true;
+  // Velocity level: how long the plant's velocity loop takes to follow a command step [s] (its
+  // first-order time constant; 0 = within one control period). The command never departs from
+  // the measured q̇ by more than acceleration_max · max(period_s, velocity_tracking_time_s), so the
+  // plant can follow it without saturating its acceleration; a measured q̇ further than that from
+  // the previous command is diagnosed (Diagnostics::plant_lagging). Set it to the plant's own value
+  // (the built-in simulator: 1 / velocity_bandwidth_rad_s).
+  double velocity_tracking_time_s = 0.0;
 };
 
 // Capacities and structure, fixed at set-up: the row storage, the QP's iteration cap and the
@@ -138,7 +145,12 @@ struct Diagnostics {
   int semantic_rows = 0;            // C_sem rows this step
   int semantic_rows_dropped = 0;    // C_sem rows not built this step because max_semantic_rows was reached (> 0: raise it)
   bool reduced_mode = false;        // some arm ran under the reduced limit set this step
-  bool acceleration_relaxed = false;  // velocity level: the acceleration bounds were dropped to keep every barrier row hard
+  bool acceleration_relaxed = false;  // never set: the acceleration bounds are never dropped (kept for the C ABI field)
+  // Velocity level: the measured q̇ departs from the previous command by more than the plant can
+  // follow in one step (acceleration_max · max(period, velocity_tracking_time_s), ×1.5 + 1e-3 rad/s):
+  // the plant lags the filter (a saturated or disturbed velocity loop, a collision, a stall).
+  bool plant_lagging = false;
+  double tracking_error = 0.0;        // velocity level: max over joints of |q̇ − previous command| [rad/s]
   bool qp_solution_rejected = false;  // the QP reported a solution that fails the filter's audit (a bound or hard row off): fallback ran
 };
 

@@ -21,6 +21,8 @@ CellFilter::Impl::Impl(const Cell& c, FilterLevel lv, FilterSettings st, Environ
     : cell(c), s(st), layout(cell), n(layout.dof()), ctx(cell, lv), hard(1, 0), soft(1, 0) {
   if (!(s.period_s > 0.0) || !std::isfinite(s.period_s)) throw Error(ErrorCode::kInvalidArgument, "filter: period_s must be > 0");
   if (s.max_rows < 1) throw Error(ErrorCode::kInvalidArgument, "filter: max_rows must be >= 1");
+  if (!(s.velocity_tracking_time_s >= 0.0) || !std::isfinite(s.velocity_tracking_time_s))
+    throw Error(ErrorCode::kInvalidArgument, "filter: velocity_tracking_time_s must be finite and >= 0");
   if (!(s.geometric_robustness_m >= 0.0) || !std::isfinite(s.geometric_robustness_m))
     throw Error(ErrorCode::kInvalidArgument, "filter: geometric_robustness_m must be finite and >= 0");
   for (const barriers::ArmContext& a : ctx.arms) {
@@ -32,7 +34,7 @@ CellFilter::Impl::Impl(const Cell& c, FilterLevel lv, FilterSettings st, Environ
     arm_nominal.push_back(std::move(w));
   }
   P = Eigen::MatrixXd::Zero(n, n);
-  qvec = lb = ub = u_nom = last_safe = lb_vel = ub_vel = qbuf = qdbuf = Eigen::VectorXd::Zero(n);
+  qvec = lb = ub = u_nom = last_safe = qbuf = qdbuf = u_lo = u_hi = Eigen::VectorXd::Zero(n);
   self_pairs = barriers::self_pairs(ctx, s.within_arm_min_separation);
   semantic = barriers::SemanticRowBuilder(ctx, s.within_arm_min_separation);
   set_environment(std::move(e));
@@ -82,6 +84,7 @@ StepStatus CellFilter::Impl::step(const Eigen::Ref<const Eigen::VectorXd>& q_in,
   // Bind to stored vectors without copying when they are plain vectors (Ref of VectorXd).
   const Eigen::VectorXd& q = qbuf = q_in;
   const Eigen::VectorXd& qd = qdbuf = qd_in;
+  check_tracking(qd);
   ctx.update(q, qd, have_command ? &last_safe : nullptr, s.period_s, s.sampled_data_correction);
   nominal(q, qd, nom);
   objective();

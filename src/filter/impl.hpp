@@ -53,7 +53,15 @@ struct CellFilter::Impl {
   qp::Status solve_hard(int m) noexcept;
   qp::Status solve_soft(int m) noexcept;
   void take_solution(int m, Eigen::Ref<Eigen::VectorXd> cmd) noexcept;
-  bool solution_holds(int m, bool velocity_relaxed_bounds) const noexcept;
+  bool solution_holds(int m) const noexcept;
+  void check_tracking(const Eigen::VectorXd& qd) noexcept;  // velocity level: Diagnostics::plant_lagging
+  // velocity level: the largest change of joint c's command in one period (a_max · period)
+  double velocity_step(int c) const noexcept { return layout.acceleration_max()[c] * s.period_s; }
+  // velocity level: how far the measured q̇ of joint c may trail the previous command before the
+  // plant is reported lagging (1.5 · a_max · max(period, velocity_tracking_time_s) + 1e-3 rad/s)
+  double lag_tolerance(int c) const noexcept {
+    return 1.5 * layout.acceleration_max()[c] * std::max(s.period_s, s.velocity_tracking_time_s) + 1e-3;
+  }
 
   FilterLevel level() const noexcept { return ctx.level(); }
 
@@ -70,13 +78,14 @@ struct CellFilter::Impl {
   barriers::SemanticRowBuilder semantic;
   Eigen::MatrixXd P;  // n×n
   Eigen::VectorXd qvec, lb, ub, l, u, u_nom, last_safe;
-  Eigen::VectorXd lb_vel, ub_vel;  // velocity level: bounds without the acceleration limits
   Eigen::VectorXd qbuf, qdbuf;
+  Eigen::VectorXd u_lo, u_hi;  // the bounds of bounds() on u itself (the command is clamped into them exactly)
   qp::DenseQpSolver hard, soft;
   qp::Result result;
   Eigen::VectorXd soft_rho;
   std::vector<qp::ActiveSide> warm_rows, warm_bounds;
   bool have_warm = false;
+  bool bounds_conflict = false;  // velocity level: the limits lie beyond what the plant can reach this period
   bool have_command = false;  // last_safe holds a command computed by a step
   Diagnostics diag;
   InputCheck check;

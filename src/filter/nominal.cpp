@@ -110,7 +110,7 @@ void CellFilter::Impl::objective() noexcept {
 }
 
 // Braking: torque level, maximal deceleration within the torque limits (aim to stop in one period,
-// then clamp); velocity level, decelerate to zero within the acceleration limits.
+// then clamp); velocity level, decelerate to zero as fast as the plant can follow (velocity_step).
 void CellFilter::Impl::fallback(const Eigen::VectorXd& qd, Eigen::Ref<Eigen::VectorXd> cmd) noexcept {
   for (std::size_t ai = 0; ai < ctx.arms.size(); ++ai) {
     const barriers::ArmContext& a = ctx.arms[ai];
@@ -127,7 +127,7 @@ void CellFilter::Impl::fallback(const Eigen::VectorXd& qd, Eigen::Ref<Eigen::Vec
       }
     } else {
       for (int j = 0; j < a.dof; ++j) {
-        const double dv = layout.acceleration_max()[a.offset + j] * s.period_s;
+        const double dv = velocity_step(a.offset + j);
         out_u[j] = qda[j] - std::clamp(qda[j], -dv, dv);
       }
     }

@@ -1,6 +1,6 @@
-// The QP bounds and the solve ladder: hard rows → (velocity level) hard rows without the
-// acceleration bounds → soft rows (eq 19) → the braking fallback, with an audit of every solution
-// reported as solved before it is sent.
+// The QP bounds and the solve ladder: hard rows → soft rows (eq 19) → the braking fallback, with an
+// audit of every solution reported as solved before it is sent. At the velocity level every rung
+// keeps the acceleration bounds (the plant must be able to follow the command).
 #include <algorithm>
 #include <cmath>
 
@@ -8,12 +8,21 @@
 
 namespace semsafe {
 
-// Bounds on u, then on δ = u − u_nom.
+// Bounds on u, then on δ = u − u_nom. Velocity level: the limits (eq 29, eq 15 on the position
+// range as a bound) intersected with a rate limit, |u − anchor| ≤ a_max · period, the anchor being
+// the previous command while the plant follows it (the command then ramps within the acceleration
+// limits and a velocity loop tracks it unsaturated, whatever the measurement delay) and the
+// measured q̇ before the first command or when the plant lags (check_tracking). These bounds are
+// never dropped. When they and the limits do not meet (the plant already moves toward a limit
+// faster than it can brake this period), the reachable value nearest the limits is taken and the
+// step is reported as kSlack (a constraint relaxed).
 void CellFilter::Impl::bounds(const Eigen::VectorXd& q, const Eigen::VectorXd& qd) noexcept {
+  bounds_conflict = false;
+  const bool from_command = have_command && !diag.plant_lagging;
   for (int c = 0; c < n; ++c) {
     if (level() == FilterLevel::kTorque) {
-      lb[c] = -layout.torque_max()[c];
-      ub[c] = layout.torque_max()[c];
+      u_lo[c] = lb[c] = -layout.torque_max()[c];
+      u_hi[c] = ub[c] = layout.torque_max()[c];
       continue;
     }
     const double gamma = s.class_k[0].gamma;
@@ -23,43 +32,45 @@ void CellFilter::Impl::bounds(const Eigen::VectorXd& q, const Eigen::VectorXd& q
       hi = std::min(hi, gamma * (layout.position_max()[c] - q[c]));
     }
     if (lo > hi) lo = hi = 0.5 * (lo + hi);
-    lb_vel[c] = lo;  // eq 29 and the position limits only: the fallback bounds below
-    ub_vel[c] = hi;
-    const double dv = layout.acceleration_max()[c] * s.period_s;
-    const double alo = std::max(lo, qd[c] - dv), ahi = std::min(hi, qd[c] + dv);
-    if (alo <= ahi) {
-      lo = alo;
-      hi = ahi;
+    const double anchor = from_command ? last_safe[c] : qd[c], dv = velocity_step(c);
+    const double rlo = anchor - dv, rhi = anchor + dv;  // reachable this period
+    if (rhi < lo) {
+      lo = hi = rhi;
+      bounds_conflict = true;
+    } else if (rlo > hi) {
+      lo = hi = rlo;
+      bounds_conflict = true;
+    } else {
+      lo = std::max(lo, rlo);
+      hi = std::min(hi, rhi);
     }
-    if (lo > hi) lo = hi = 0.5 * (lo + hi);
-    lb[c] = lo;
-    ub[c] = hi;
+    u_lo[c] = lb[c] = lo;
+    u_hi[c] = ub[c] = hi;
   }
   lb -= u_nom;
   ub -= u_nom;
-  if (level() == FilterLevel::kVelocity) {
-    lb_vel -= u_nom;
-    ub_vel -= u_nom;
+}
+
+// Velocity level: the plant follows the previous command (see velocity_tracking_time_s).
+void CellFilter::Impl::check_tracking(const Eigen::VectorXd& qd) noexcept {
+  diag.plant_lagging = false;
+  diag.tracking_error = 0.0;
+  if (level() != FilterLevel::kVelocity || !have_command) return;
+  for (int c = 0; c < n; ++c) {
+    const double e = std::abs(qd[c] - last_safe[c]);
+    diag.tracking_error = std::max(diag.tracking_error, e);
+    if (e > lag_tolerance(c)) diag.plant_lagging = true;
   }
 }
 
-// The hard QP; at velocity level, when it is infeasible, again without the per-period
-// acceleration bounds (an actuator capability, not a safety constraint; eq 29 has only the
-// velocity bounds) before any barrier row is relaxed.
+// The hard QP (every barrier row hard, the bounds of bounds()).
 qp::Status CellFilter::Impl::solve_hard(int m) noexcept {
   const RowSet& rows = out.rows();
   const qp::ProblemView hard_problem(P, qvec, rows.A.topRows(m), l.head(m), u.head(m), lb, ub);
   // the warm-start guess covers exactly the live rows (the C_sem block changes size)
   const std::span<const qp::ActiveSide> warm(warm_rows.data(), static_cast<std::size_t>(m));
-  qp::Status st = have_warm ? hard.solve(hard_problem, result, qp::WarmStart{warm, warm_bounds}) : hard.solve(hard_problem, result);
+  const qp::Status st = have_warm ? hard.solve(hard_problem, result, qp::WarmStart{warm, warm_bounds}) : hard.solve(hard_problem, result);
   diag.qp_iterations = result.iterations;
-  if (st == qp::Status::kInfeasible && level() == FilterLevel::kVelocity) {
-    const qp::ProblemView relaxed(P, qvec, rows.A.topRows(m), l.head(m), u.head(m), lb_vel, ub_vel);
-    // warm from the same row guess (the bound guess belongs to the acceleration bounds)
-    st = have_warm ? hard.solve(relaxed, result, qp::WarmStart{warm, {}}) : hard.solve(relaxed, result);
-    diag.qp_iterations += result.iterations;
-    diag.acceleration_relaxed = st == qp::Status::kSolved;
-  }
   return st;
 }
 
@@ -72,8 +83,7 @@ qp::Status CellFilter::Impl::solve_soft(int m) noexcept {
   const RowSet& rows = out.rows();
   const auto softenable = [&](int r) { return rows.category[static_cast<std::size_t>(r)] != BarrierCategory::kLimit; };
   for (int r = 0; r < m; ++r) soft_rho[r] = softenable(r) && (l[r] > -1e-9 || rows.h[r] < s.soft_activation) ? s.soft_rho : 0.0;
-  const bool vel = level() == FilterLevel::kVelocity;
-  const qp::ProblemView soft_problem(P, qvec, rows.A.topRows(m), l.head(m), u.head(m), vel ? lb_vel : lb, vel ? ub_vel : ub, soft_rho.head(m));
+  const qp::ProblemView soft_problem(P, qvec, rows.A.topRows(m), l.head(m), u.head(m), lb, ub, soft_rho.head(m));
   qp::Status st = soft.solve(soft_problem, result);
   diag.qp_iterations += result.iterations;
   if (st == qp::Status::kInfeasible) {  // the conflict involves far rows too: all rows soft
@@ -102,8 +112,7 @@ void CellFilter::Impl::solve(const Eigen::VectorXd& qd, Eigen::Ref<Eigen::Vector
     diag.outcome = FilterOutcome::kSlack;
   }
   diag.qp_status = static_cast<int>(st);
-  if (st == qp::Status::kSolved &&
-      !solution_holds(m, level() == FilterLevel::kVelocity && (diag.acceleration_relaxed || diag.outcome == FilterOutcome::kSlack))) {
+  if (st == qp::Status::kSolved && !solution_holds(m)) {
     diag.qp_solution_rejected = true;  // reported solved, but outside its own rows or bounds: not used
     st = qp::Status::kIterationLimit;
   }
@@ -113,12 +122,14 @@ void CellFilter::Impl::solve(const Eigen::VectorXd& qd, Eigen::Ref<Eigen::Vector
     have_warm = false;
   } else {
     take_solution(m, cmd);
+    if (bounds_conflict) diag.outcome = FilterOutcome::kSlack;
   }
 }
 
-// u = u_nom + δ; the active set becomes the next warm start; exactly the nominal when nothing is active.
+// u = u_nom + δ, in the bounds; the active set becomes the next warm start; exactly the nominal when nothing is active.
 void CellFilter::Impl::take_solution(int m, Eigen::Ref<Eigen::VectorXd> cmd) noexcept {
-  cmd = u_nom + result.x();
+  // u_nom + δ rounds (|u_nom| may be 10⁶ while the bounds are 10⁻²): the bounds hold exactly
+  cmd = (u_nom + result.x()).cwiseMax(u_lo).cwiseMin(u_hi);
   bool any_active = false;
   const auto ra = result.row_active();
   for (int r = 0; r < m; ++r) {
@@ -143,11 +154,11 @@ void CellFilter::Impl::take_solution(int m, Eigen::Ref<Eigen::VectorXd> cmd) noe
 // An audit of a solve reported as solved: its bounds (the torque or velocity limits) and rows
 // (relaxed by non-negative slacks) hold to a tolerance relative to their scale. Defence in depth:
 // whatever a solver reports, a command outside its limits is never sent.
-bool CellFilter::Impl::solution_holds(int m, bool velocity_relaxed_bounds) const noexcept {
+bool CellFilter::Impl::solution_holds(int m) const noexcept {
   const auto x = result.x();
   if (!x.allFinite()) return false;
-  const Eigen::VectorXd& lo = velocity_relaxed_bounds ? lb_vel : lb;
-  const Eigen::VectorXd& hi = velocity_relaxed_bounds ? ub_vel : ub;
+  const Eigen::VectorXd& lo = lb;
+  const Eigen::VectorXd& hi = ub;
   for (int j = 0; j < n; ++j) {
     const double tol = 1e-9 * (1.0 + std::abs(lo[j]) + std::abs(hi[j]));
     if (x[j] < lo[j] - tol || x[j] > hi[j] + tol) return false;

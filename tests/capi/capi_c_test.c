@@ -1343,6 +1343,89 @@ static void test_runtime_settings(const semsafe_cell_t* cell, const char* models
   semsafe_filter_destroy(f);
 }
 
+/* Velocity level on the simulator's default velocity loop (ω_v = 50 rad/s, a 20 ms time constant),
+ * through the C ABI only. velocity_tracking_time_s is validated; with the default 0 (the plant
+ * should follow within one period) the 20 ms loop trails the ramped command by more than
+ * 1.5 · a_max · period + 1e-3 and plant_lagging says so; told the plant's 20 ms, the same run is
+ * never reported lagging, and tracking_error stays below 1.5 · a_max · 20 ms + 1e-3. */
+static void velocity_lag_run(const semsafe_cell_t* cell, double tau, int* lagging_steps, double* max_error) {
+  semsafe_filter_settings_t fs;
+  semsafe_sim_settings_t ss;
+  semsafe_filter_t* f = NULL;
+  semsafe_sim_t* sim = NULL;
+  semsafe_nominal_t nom;
+  semsafe_diagnostics_t dg;
+  double q[N], qd[N], u[N], jc[N];
+  char err[256];
+  int k, j;
+  *lagging_steps = 0;
+  *max_error = 0.0;
+  semsafe_filter_settings_default(&fs);
+  fs.velocity_tracking_time_s = tau;
+  CHECK_STATUS(semsafe_filter_create(cell, SEMSAFE_LEVEL_VELOCITY, &fs, NULL, &f, err, sizeof err), SEMSAFE_OK);
+  semsafe_sim_settings_default(&ss);
+  CHECK(ss.velocity_bandwidth_rad_s == 50.0);
+  ss.actuation = SEMSAFE_ACTUATION_VELOCITY;
+  CHECK_STATUS(semsafe_sim_create(cell, &ss, &sim, err, sizeof err), SEMSAFE_OK);
+  if (f == NULL || sim == NULL) {
+    semsafe_filter_destroy(f);
+    semsafe_sim_destroy(sim);
+    return;
+  }
+  memcpy(q, kHome, sizeof q);
+  memset(qd, 0, sizeof qd);
+  CHECK_STATUS(semsafe_sim_set_state(sim, q, qd, N), SEMSAFE_OK);
+  semsafe_nominal_default(&nom);
+  nom.source = SEMSAFE_NOMINAL_JOINT_COMMAND;
+  nom.joint_command = jc;
+  nom.joint_command_size = N;
+  dg.struct_size = sizeof dg;
+  for (k = 0; k < 400; ++k) {
+    for (j = 0; j < N; ++j) jc[j] = (k / 100) % 2 ? -0.3 : 0.3; /* a square wave: every joint ramps */
+    CHECK_STATUS(semsafe_sim_get_state(sim, q, qd, N), SEMSAFE_OK);
+    CHECK_STATUS(semsafe_filter_step(f, q, qd, N, &nom, u, N), SEMSAFE_OK);
+    CHECK_STATUS(semsafe_filter_get_diagnostics(f, &dg), SEMSAFE_OK);
+    *lagging_steps += dg.plant_lagging;
+    if (dg.tracking_error > *max_error) *max_error = dg.tracking_error;
+    CHECK_STATUS(semsafe_sim_set_command(sim, u, N), SEMSAFE_OK);
+    CHECK_STATUS(semsafe_sim_step(sim, 0.0), SEMSAFE_OK);
+  }
+  semsafe_filter_destroy(f);
+  semsafe_sim_destroy(sim);
+}
+
+static void test_velocity_tracking(const semsafe_cell_t* cell) {
+  semsafe_filter_settings_t fs, got;
+  semsafe_filter_t* f = NULL;
+  char err[256];
+  double max_error = 0.0;
+  int lagging = 0;
+  semsafe_filter_settings_default(&fs);
+  CHECK(fs.velocity_tracking_time_s == 0.0);
+  fs.velocity_tracking_time_s = -0.01;
+  CHECK_STATUS(semsafe_filter_create(cell, SEMSAFE_LEVEL_VELOCITY, &fs, NULL, &f, err, sizeof err), SEMSAFE_ERR_INVALID_ARGUMENT);
+  CHECK(f == NULL && strstr(err, "velocity_tracking_time_s") != NULL);
+  fs.velocity_tracking_time_s = 2.0;
+  CHECK_STATUS(semsafe_filter_create(cell, SEMSAFE_LEVEL_VELOCITY, &fs, NULL, &f, err, sizeof err), SEMSAFE_ERR_INVALID_ARGUMENT);
+  fs.velocity_tracking_time_s = NAN;
+  CHECK_STATUS(semsafe_filter_create(cell, SEMSAFE_LEVEL_VELOCITY, &fs, NULL, &f, err, sizeof err), SEMSAFE_ERR_NOT_FINITE);
+  fs.velocity_tracking_time_s = 0.02;
+  CHECK_STATUS(semsafe_filter_create(cell, SEMSAFE_LEVEL_VELOCITY, &fs, NULL, &f, err, sizeof err), SEMSAFE_OK);
+  got.struct_size = sizeof got;
+  CHECK_STATUS(semsafe_filter_get_settings(f, &got), SEMSAFE_OK);
+  CHECK(got.velocity_tracking_time_s == 0.02);
+  semsafe_filter_destroy(f);
+  /* a_max = 10 rad/s² on every joint of models/robots/ur5e.json and ur10e.json (the C ABI does not list it) */
+  velocity_lag_run(cell, 0.0, &lagging, &max_error);
+  printf("velocity level, 20 ms plant, tracking time 0: %d lagging steps, max tracking error %.4f rad/s\n", lagging, max_error);
+  CHECK(lagging > 0);
+  CHECK(max_error > 1.5 * 10.0 * 0.002 + 1e-3);
+  velocity_lag_run(cell, 0.02, &lagging, &max_error);
+  printf("velocity level, 20 ms plant, tracking time 20 ms: %d lagging steps, max tracking error %.4f rad/s\n", lagging, max_error);
+  CHECK(lagging == 0);
+  CHECK(max_error > 0.0 && max_error <= 1.5 * 10.0 * 0.02 + 1e-3);
+}
+
 int main(int argc, char** argv) {
   semsafe_cell_t* cell;
   const char* models = argc > 1 ? argv[1] : SEMSAFE_TEST_MODELS_DIR;
@@ -1374,6 +1457,7 @@ int main(int argc, char** argv) {
     test_semantic_rows_dropped(cell);
     test_torque_speed_limit_robustness(cell);
     test_runtime_settings(cell, models);
+    test_velocity_tracking(cell);
   }
   semsafe_cell_destroy(cell);
   if (g_failures != 0) {

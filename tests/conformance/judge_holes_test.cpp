@@ -108,6 +108,7 @@ TEST(JudgeHoles, HeldObjectsAreCollisionBodiesBetweenTheArms) {
   const Scenario sc = table4_scenario(cell(), "table4_electronics", 4.0);
   Loop L;
   L.q0 = sc.q0;
+  L.seconds = 6.0;  // the velocity level's blind filter reaches the other arm after about 4 s
   L.target = {tcp(sc.q0, 1), tcp(sc.q0, 0)};
   sem::Scene no_grasps = sc.scene;
   no_grasps.grasps.clear();

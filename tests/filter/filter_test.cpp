@@ -1105,3 +1105,89 @@ TEST(SemanticRows, StepWithSceneAllocatesNothing) {
 }
 
 }  // namespace
+
+namespace {
+
+using namespace semsafe;
+
+double accel_step(int j) {
+  return cell().robots[static_cast<std::size_t>(j / 6)].model.link(j % 6).limits.acceleration_max * FilterSettings{}.period_s;
+}
+
+// Velocity level: the command ramps within the acceleration limits from the previous command,
+// whatever the nominal (NaN is rejected, ±10⁶ rad/s alternating, a jump across the joint range),
+// so that a velocity loop can follow it; an ideal plant is never reported lagging.
+TEST(VelocityFilter, CommandRampsWithinTheAccelerationLimits) {
+  CellFilter f(cell(), FilterLevel::kVelocity, {}, semsafe::testing::cell_environment());
+  Eigen::VectorXd q = home(f), qd = Eigen::VectorXd::Zero(f.dof()), cmd(f.dof()), prev = qd;
+  Nominal nom;
+  nom.source = Nominal::Source::kJointCommand;
+  double worst = 0.0;
+  int slack = 0;
+  for (int k = 0; k < 600; ++k) {
+    if (k < 100) nom.joint_command = Eigen::VectorXd::Constant(f.dof(), k % 2 ? 1e6 : -1e6);
+    else if (k < 300) nom.joint_command = 3.0 * (-q);  // towards the zero posture: the arms fold into the table and each other
+    else nom.joint_command = Eigen::VectorXd::Constant(f.dof(), k % 7 < 3 ? -2.0 : 2.0);
+    ASSERT_EQ(f.step(q, qd, nom, cmd), StepStatus::kOk) << k;
+    const Diagnostics& d = f.diagnostics();
+    EXPECT_FALSE(d.plant_lagging) << k;
+    EXPECT_EQ(d.tracking_error, 0.0) << k;  // the plant below is ideal: q̇ = previous command
+    EXPECT_FALSE(d.acceleration_relaxed);
+    slack += d.outcome == FilterOutcome::kSlack;
+    for (int j = 0; j < f.dof(); ++j) worst = std::max(worst, std::abs(cmd[j] - prev[j]) / accel_step(j));
+    prev = cmd;
+    qd = cmd;
+    q += FilterSettings{}.period_s * cmd;
+  }
+  std::printf("largest |Δu| / (a_max T) %.12f, slack steps %d\n", worst, slack);
+  EXPECT_LE(worst, 1.0 + 1e-9);
+  EXPECT_GT(worst, 0.99);  // the nominal really asked for more
+}
+
+// A plant that does not follow: the measured q̇ of one joint departs from the previous command.
+// Beyond 1.5 · a_max · max(period, velocity_tracking_time_s) + 1e-3 rad/s the step reports
+// plant_lagging with the exact tracking error, and the command is then bounded from the measured
+// q̇ (what the plant can reach), not from the command it did not follow.
+TEST(VelocityFilter, APlantThatDoesNotFollowIsReportedAndTheCommandStartsFromIt) {
+  for (const double tau : {0.0, 0.02}) {
+    SCOPED_TRACE(tau);
+    FilterSettings s;
+    s.velocity_tracking_time_s = tau;
+    CellFilter f(cell(), FilterLevel::kVelocity, s, semsafe::testing::cell_environment());
+    Eigen::VectorXd q = home(f), qd = Eigen::VectorXd::Zero(f.dof()), cmd(f.dof());
+    Nominal nom;
+    nom.source = Nominal::Source::kJointCommand;
+    nom.joint_command = Eigen::VectorXd::Zero(f.dof());
+    ASSERT_EQ(f.step(q, qd, nom, cmd), StepStatus::kOk);
+    EXPECT_FALSE(f.diagnostics().plant_lagging);  // no previous command: nothing to follow
+    const double amax = cell().robots[0].model.link(2).limits.acceleration_max;
+    const double tol = 1.5 * amax * std::max(s.period_s, tau) + 1e-3;
+    // within the tolerance: following
+    qd = cmd;
+    qd[2] += 0.9 * tol;
+    ASSERT_EQ(f.step(q, qd, nom, cmd), StepStatus::kOk);
+    EXPECT_FALSE(f.diagnostics().plant_lagging);
+    EXPECT_NEAR(f.diagnostics().tracking_error, 0.9 * tol, 1e-12);
+    // beyond it: lagging, and the command starts from the measured q̇ (the nominal 0 lies beyond
+    // one period's reach, so the command is exactly one step from it)
+    const Eigen::VectorXd prev = cmd;
+    qd = prev;
+    qd[2] += 0.5;
+    ASSERT_EQ(f.step(q, qd, nom, cmd), StepStatus::kOk);
+    EXPECT_TRUE(f.diagnostics().plant_lagging);
+    EXPECT_NEAR(f.diagnostics().tracking_error, 0.5, 1e-12);
+    EXPECT_NEAR(cmd[2], qd[2] - accel_step(2), 1e-9);
+    // following again
+    qd = cmd;
+    ASSERT_EQ(f.step(q, qd, nom, cmd), StepStatus::kOk);
+    EXPECT_FALSE(f.diagnostics().plant_lagging);
+    EXPECT_EQ(f.diagnostics().tracking_error, 0.0);
+  }
+  FilterSettings bad;
+  for (const double v : {-1e-3, std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::infinity()}) {
+    bad.velocity_tracking_time_s = v;
+    EXPECT_THROW(CellFilter(cell(), FilterLevel::kVelocity, bad, semsafe::testing::cell_environment()), Error) << v;
+  }
+}
+
+}  // namespace

@@ -433,6 +433,8 @@ class Filter(_Handle):
             "reduced_mode": bool(d.reduced_mode),
             "acceleration_relaxed": bool(d.acceleration_relaxed),
             "semantic_rows_dropped": d.semantic_rows_dropped,
+            "plant_lagging": bool(d.plant_lagging),
+            "tracking_error": d.tracking_error,
         }
 
     def settings(self):

@@ -50,7 +50,9 @@ class FilterSettings(Structure):
                 ("speed_blend_per_m", c_double), ("semantic_robustness_m", c_double),
                 ("max_semantic_rows", c_int32),
                 # appended in 0.1
-                ("semantic_speed_robustness", c_double)]
+                ("semantic_speed_robustness", c_double),
+                # appended in 0.1
+                ("velocity_tracking_time_s", c_double)]
 
 
 class Obstacle(Structure):
@@ -89,7 +91,9 @@ class Diagnostics(Structure):
                 # appended in 0.1 (scene API)
                 ("scene_attached", c_int32), ("scene_stale", c_int32), ("scene_sequence", c_uint64),
                 ("scene_age_s", c_double), ("semantic_rows", c_int32), ("reduced_mode", c_int32),
-                ("acceleration_relaxed", c_int32), ("semantic_rows_dropped", c_int32)]
+                ("acceleration_relaxed", c_int32), ("semantic_rows_dropped", c_int32),
+                # appended in 0.1
+                ("plant_lagging", c_int32), ("tracking_error", c_double)]
 
 
 ATTRIBUTES = ("electronic", "fragile", "liquid", "hot", "sharp", "dense", "human", "container", "target", "food",

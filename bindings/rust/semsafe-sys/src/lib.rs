@@ -101,6 +101,8 @@ pub struct semsafe_filter_settings_t {
     pub max_semantic_rows: i32,
     // appended in 0.1
     pub semantic_speed_robustness: c_double,
+    // appended in 0.1
+    pub velocity_tracking_time_s: c_double,
 }
 
 #[repr(C)]
@@ -186,6 +188,9 @@ pub struct semsafe_diagnostics_t {
     pub acceleration_relaxed: i32,
     // appended in 0.1
     pub semantic_rows_dropped: i32,
+    // appended in 0.1
+    pub plant_lagging: i32,
+    pub tracking_error: c_double,
 }
 
 pub enum semsafe_scene_t {}
@@ -437,7 +442,7 @@ mod tests {
             semsafe_stale_policy_default(p.as_mut_ptr());
             assert_eq!(p.assume_init().struct_size as usize, size_of::<semsafe_stale_policy_t>());
         }
-        assert_eq!(size_of::<semsafe_diagnostics_t>(), 152);
+        assert_eq!(size_of::<semsafe_diagnostics_t>(), 168);
         assert_eq!(size_of::<semsafe_scene_object_t>(), 8 * 24);
         assert_eq!(size_of::<semsafe_rule_t>(), 56);
         assert_eq!(size_of::<semsafe_task_target_t>(), 8 + 8 * 22);
