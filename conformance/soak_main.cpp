@@ -31,6 +31,7 @@
 #include <sstream>
 #include <string>
 #include <thread>
+#include <unistd.h>
 #include <vector>
 
 #include "scenario.hpp"
@@ -116,7 +117,7 @@ Scenario make_scenario(const Cell& cell, const Job& j, double seconds, double& m
   }
 }
 
-Outcome run_job(const CellFile& cf, const Job& j, double seconds) {
+Outcome run_job(const CellFile& cf, const Job& j, double seconds, std::ostream* trace = nullptr) {
   Outcome o;
   o.job = j;
   try {
@@ -127,6 +128,7 @@ Outcome run_job(const CellFile& cf, const Job& j, double seconds) {
     while (!e.done()) e.step();
     e.run_judge();
     o.stats = e.stats();
+    if (trace) e.write_judge_trace(*trace);
     const judge::Report& r = e.judge_report();
     double worst = 0.0;
     for (const judge::ConstraintStats& c : r.constraints)
@@ -155,6 +157,8 @@ int main(int argc, char** argv) {
   std::string level = "both", out_dir = "soak-out", fail_on = "silent";
   std::string cell_path = shipped_models_dir() + "/cells/dual_ur.json";
   double seconds = 4.0;
+  std::string only_family;
+  bool traces = true;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     const bool has = i + 1 < argc;
@@ -166,15 +170,25 @@ int main(int argc, char** argv) {
     else if (a == "--seconds" && has) seconds = std::atof(argv[++i]);
     else if (a == "--fail-on" && has) fail_on = argv[++i];
     else if (a == "--cell" && has) cell_path = argv[++i];
+    else if (a == "--family" && has) only_family = argv[++i];
+    else if (a == "--no-traces") traces = false;
     else {
       std::printf("usage: semsafe-soak [--episodes N] [--seed S] [--level velocity|torque|both] [--out DIR] [--jobs J]\n"
-                  "                    [--seconds T] [--fail-on silent|violations] [--cell FILE]\n");
+                  "                    [--seconds T] [--fail-on silent|violations] [--cell FILE] [--family NAME] [--no-traces]\n");
       return a == "--help" ? 0 : 2;
     }
   }
   if (episodes < 1 || episodes > 1000000 || jobs < 1 || jobs > 64 || !(seconds > 0.0 && seconds <= 60.0) ||
       (level != "both" && level != "torque" && level != "velocity") || (fail_on != "silent" && fail_on != "violations")) {
     std::fprintf(stderr, "semsafe-soak: bad arguments (--episodes 1..10^6, --jobs 1..64, --seconds (0, 60], --level, --fail-on)\n");
+    return 2;
+  }
+  int family_filter = -1;
+  for (int f = 0; f < kNumFamilies; ++f)
+    if (only_family == kFamilies[f]) family_filter = f;
+  if (!only_family.empty() && family_filter < 0) {
+    std::fprintf(stderr, "semsafe-soak: unknown --family '%s' (random_rules, swap_holding, keep_out_target, liquid_over, stale_scene)\n",
+                 only_family.c_str());
     return 2;
   }
   try {
@@ -185,7 +199,7 @@ int main(int argc, char** argv) {
       for (int l = 0; l < levels; ++l) {
         Job j;
         j.index = static_cast<int>(todo.size());
-        j.family = i % kNumFamilies;
+        j.family = family_filter >= 0 ? family_filter : i % kNumFamilies;
         j.seed = seed + static_cast<std::uint64_t>(i);
         j.level = level == "velocity" || (level == "both" && l == 0) ? FilterLevel::kVelocity : FilterLevel::kTorque;
         todo.push_back(j);
@@ -195,6 +209,7 @@ int main(int argc, char** argv) {
     std::atomic<std::size_t> next{0}, done{0};
     std::mutex print_mu;
     const auto t0 = std::chrono::steady_clock::now();
+    const bool tty = isatty(fileno(stderr)) != 0;
     auto worker = [&] {
       for (std::size_t k = next++; k < todo.size(); k = next++) {
         results[k] = run_job(cf, todo[k], seconds);
@@ -202,14 +217,18 @@ int main(int argc, char** argv) {
         std::lock_guard<std::mutex> lk(print_mu);
         const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
         const int width = 40, filled = static_cast<int>(width * d / todo.size());
-        std::fprintf(stderr, "\r[%.*s%*s] %zu/%zu episodes, %.0f s, ~%.0f s left ", filled, "########################################",
-                     width - filled, "", d, todo.size(), el, el / static_cast<double>(d) * static_cast<double>(todo.size() - d));
+        // a bar redrawn in place on a terminal; in a log, one line per tenth
+        const std::size_t tenth = std::max<std::size_t>(1, todo.size() / 10);
+        if (!tty && d % tenth != 0 && d != todo.size()) continue;
+        std::fprintf(stderr, "%s[%.*s%*s] %zu/%zu episodes, %.0f s, ~%.0f s left %s", tty ? "\r" : "", filled,
+                     "########################################", width - filled, "", d, todo.size(), el,
+                     el / static_cast<double>(d) * static_cast<double>(todo.size() - d), tty ? "" : "\n");
       }
     };
     std::vector<std::thread> pool;
     for (int t = 0; t < jobs; ++t) pool.emplace_back(worker);
     for (std::thread& t : pool) t.join();
-    std::fprintf(stderr, "\n");
+    if (tty) std::fprintf(stderr, "\n");
 
     // --- per family and level ---
     std::array<std::array<Family, kNumFamilies>, 2> fam{};
@@ -255,6 +274,20 @@ int main(int argc, char** argv) {
       eps.push_back(je);
     }
     std::filesystem::create_directories(out_dir);
+    // the worst episode of each family and level, replayed (deterministic) with a per-step trace
+    std::vector<std::string> trace_files;
+    if (traces)
+      for (int l = 0; l < 2; ++l)
+        for (int fi = 0; fi < kNumFamilies; ++fi) {
+          const Family& f = fam[static_cast<std::size_t>(l)][static_cast<std::size_t>(fi)];
+          if (f.worst_index < 0) continue;
+          const std::string file = out_dir + "/worst_" + kFamilies[fi] + "_" + (l ? "torque" : "velocity") + ".csv";
+          std::ofstream tf(file);
+          if (!tf) throw Error(ErrorCode::kIo, "cannot write " + file);
+          tf << "# " << results[static_cast<std::size_t>(f.worst_index)].name << '\n';
+          run_job(cf, todo[static_cast<std::size_t>(f.worst_index)], seconds, &tf);
+          trace_files.push_back(file);
+        }
     json fj = json::array();
     std::ostringstream md;
     md << "# semsafe-soak report\n\n" << results.size() << " episodes (" << episodes << " seeds × " << (level == "both" ? "2 levels" : level)
