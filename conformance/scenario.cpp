@@ -748,7 +748,7 @@ void Episode::write_judge_trace(std::ostream& out) {
     std::size_t w = v.size();
     for (std::size_t i = 0; i < v.size() && i < names.size(); ++i)
       if (names[i].category > 0 && (w == v.size() || v[i] < v[w])) w = i;
-    if (w < v.size()) out << ',' << names[w].name << ',' << num(v[w]) << '\n';
+    if (w < v.size()) out << ",\"" << names[w].name << "\"," << num(v[w]) << '\n';  // quoted: names hold commas
     else out << ",,\n";
   }
 }

@@ -49,9 +49,10 @@ void plan_environment_rows(const BarrierContext& ctx, const BarrierParams& p, Ro
       plan.specs.push_back({RowKind::kTable, BarrierCategory::kEnvironment, -1, 0, -1, int(bi), plan.name("C_env table ~ " + b.name + (two ? " (end a)" : ""))});
       if (two) plan.specs.push_back({RowKind::kTable, BarrierCategory::kEnvironment, -1, 1, -1, int(bi), plan.name("C_env table ~ " + b.name + " (end b)")});
     }
-    // Obstacle rows: the capsule, plus its two end spheres. When the capsule lies parallel to a
-    // facet the capsule's witness is the middle of the overlap, whose rate is the mean of the
-    // ends'; the end rows keep each end from dipping while the other rises.
+    // Obstacle rows: the capsule, plus its two ends against the separating plane of the capsule's
+    // witness pair (environment_row). When the capsule lies parallel to a facet its witness jumps
+    // along the overlap as the capsule tilts, and the distance's rate with it; the end rows bound
+    // every point's rate, so no jump can take the capsule in.
     for (std::size_t k = 0; k < env.obstacles.size(); ++k) {
       const geometry::DistanceResult d = geometry::distance(env.obstacles[k], geometry::Sphere{base, 0.0});
         if (d.ok() && d.distance > reach + p.margin_env_m + kReachSlack) {
@@ -146,8 +147,23 @@ bool same_witnesses(const DistanceResult& re, const DistanceResult& r) noexcept 
       t.state = RowTerms::State::kDisabled;
       return t;
     }
-    cap.a = cap.b = sp.joint == 0 ? cap.a : cap.b;  // one end sphere of the capsule
-    cap_eps.a = cap_eps.b = sp.joint == 0 ? cap_eps.a : cap_eps.b;
+    // The end's distance to the separating plane of the capsule's witness pair: n·(end − x_P) − r.
+    // Every point of the segment lies on the far side of that plane by at least the smaller of
+    // the two ends' values (a linear function along the segment), so the two end rows bound the
+    // capsule's distance from below, and equal it when the witness is inside the segment (n is
+    // then normal to the segment). A rigid segment's point rates are linear along it: the rate at
+    // any witness — also one that jumps along a capsule lying parallel to a facet, where the
+    // distance has a kink — is bounded below by the ends' rates that these rows constrain. n is
+    // held over the step; its turning around a convex obstacle only raises the distance, which
+    // the point term leaves out on the safe side (torque level).
+    const DistanceResult rc = geometry::distance(ob, cap);
+    if (!rc.ok()) return {RowTerms::State::kFailed};
+    const Vec3& end = sp.joint == 0 ? cap.a : cap.b;
+    t.h = rc.normal.dot(end - rc.point_a) - cap.radius - s.margin_env_m;
+    const ArmContext& ab = ctx.arms[static_cast<std::size_t>(B.arm)];
+    add_point_gradient(ab, B.link, end, rc.normal, 1.0, out.grad());
+    if (ctx.level() == FilterLevel::kTorque) t.bias = point_bias(ab, B.link, end, rc.normal);
+    return t;
   }
   DistanceResult r;
   Vec3 v_obs = Vec3::Zero();

@@ -83,12 +83,12 @@ void check_rows_fd(CellFilter& f, CellFilter& g, const Eigen::VectorXd& q, const
   h_at(-dt, hm);
   for (int r = 0; r < R.size; ++r) {
     const std::string& name = f.row_name(r);
-    if (!select(name)) continue;
     if (R.b[r] == -std::numeric_limits<double>::infinity()) {  // a disabled row: it enforces nothing
       EXPECT_EQ(R.A.row(r).cwiseAbs().maxCoeff(), 0.0) << name;
       ++out.disabled;
       continue;
     }
+    if (!select(name)) continue;
     if (std::abs(hp[r] - hm[r]) > 1e-3) continue;  // a witness feature switched inside the stencil
     // relative degree one at torque level: joint-velocity limits and the speed rows (the bound
     // v_allow(q) − s(q, q̇) involves q̇, so Γ enters its first derivative)
@@ -452,6 +452,14 @@ namespace {
 // Every barrier row against finite differences of its own h along a trajectory: with the class-K
 // gains set to zero, a velocity-level row reads a·q̇ − b = ḣ and a torque-level row a·Γ − b = ḧ
 // (for the joint-velocity rows, whose relative degree is one, ḣ).
+// An obstacle's end rows hold the separating plane of the capsule's witness pair over the step
+// (h = n·(end − x_P) − r): their h is not a function of q alone, so finite differences of h do not
+// apply; ObstacleEndRowsBoundTheCapsuleAndItsRate checks what they are for.
+bool obstacle_end_row(const std::string& name) {
+  return name.rfind("C_env ", 0) == 0 && name.rfind("C_env table", 0) != 0 && name.find(" (end ") != std::string::npos;
+}
+bool not_obstacle_end_row(const std::string& name) { return !obstacle_end_row(name); }
+
 TEST(BarrierRows, MatchFiniteDifferencesOfH) {
   using namespace semsafe;
   for (FilterLevel level : {FilterLevel::kVelocity, FilterLevel::kTorque}) {
@@ -462,7 +470,7 @@ TEST(BarrierRows, MatchFiniteDifferencesOfH) {
     Eigen::VectorXd q, qd, tau;
     for (int trial = 0; trial < 40; ++trial) {
       random_state(f, rng, q, qd, tau);
-      check_rows_fd(f, g, q, qd, tau, [](const std::string&) { return true; }, check);
+      check_rows_fd(f, g, q, qd, tau, not_obstacle_end_row, check);
     }
     std::printf("[%s] %d rows checked: worst relative |row − FD| %.2e (%s)\n", level == FilterLevel::kTorque ? "torque" : "velocity",
                 check.checked, check.worst, check.worst_name.c_str());
@@ -526,12 +534,53 @@ TEST(BarrierRows, FarFieldRowsBoundTheExactDistanceFromBelow) {
   Eigen::VectorXd q, qd, tau;
   for (int trial = 0; trial < 40; ++trial) {
     random_state(f, rng, q, qd, tau);
-    check_rows_fd(f, g, q, qd, tau, [](const std::string&) { return true; }, check);
+    check_rows_fd(f, g, q, qd, tau, not_obstacle_end_row, check);
   }
   std::printf("[velocity, far field] %d rows checked, %d disabled end-sphere rows: worst relative |row − FD| %.2e (%s)\n", check.checked,
               check.disabled, check.worst, check.worst_name.c_str());
   EXPECT_LT(check.worst, 1e-6);
   EXPECT_GT(check.disabled, 0);
+}
+
+// The end rows of a capsule against an obstacle: the smaller of the two ends' values is the
+// capsule's distance (the main row's h, itself checked against finite differences above) and the
+// larger is not below it; the capsule's rate ḣ (velocity level, the main row's a·q̇ − b) lies
+// between the two ends' rates, as the rate of any point of a rigid segment does — so the end
+// rows bound it even where the witness jumps along the capsule.
+TEST(BarrierRows, ObstacleEndRowsBoundTheCapsuleAndItsRate) {
+  using namespace semsafe;
+  FilterSettings s = exact_row_settings();
+  s.far_field_distance_m = 0.0;  // exact rows everywhere
+  CellFilter f(cell(), FilterLevel::kVelocity, s, semsafe::testing::cell_environment());
+  std::mt19937 rng(17);
+  Eigen::VectorXd q, qd, tau, cmd(f.dof());
+  Nominal nom;
+  int pairs = 0, interior = 0;
+  double worst_min = 0.0, worst_rate = 0.0;
+  for (int trial = 0; trial < 200; ++trial) {
+    random_state(f, rng, q, qd, tau);
+    ASSERT_EQ(f.step(q, qd, nom, cmd), StepStatus::kOk);
+    const RowSet& R = f.rows();
+    for (int r = 0; r + 2 < R.size; ++r) {
+      const std::string& name = f.row_name(r);
+      if (name.rfind("C_env ", 0) != 0 || obstacle_end_row(name) || f.row_name(r + 1) != name + " (end a)" || f.row_name(r + 2) != name + " (end b)")
+        continue;
+      if (R.h[r] <= 0.0 || R.b[r] == -std::numeric_limits<double>::infinity()) continue;
+      ++pairs;
+      const double ha = R.h[r + 1], hb = R.h[r + 2];
+      worst_min = std::max(worst_min, std::abs(std::min(ha, hb) - R.h[r]));
+      EXPECT_GE(std::max(ha, hb), R.h[r] - 1e-12) << name;
+      const double rate = R.A.row(r).dot(qd) - R.b[r], ra = R.A.row(r + 1).dot(qd) - R.b[r + 1], rb = R.A.row(r + 2).dot(qd) - R.b[r + 2];
+      const double lo = std::min(ra, rb), hi = std::max(ra, rb);
+      worst_rate = std::max(worst_rate, std::max(lo - rate, rate - hi));
+      interior += std::abs(ha - hb) < 1e-9 * (1.0 + std::abs(ha));
+    }
+  }
+  std::printf("%d capsule–obstacle pairs (%d with the witness inside the capsule): |min(end rows) − h| ≤ %.2e m, rate outside the ends' "
+              "rates by ≤ %.2e m/s\n", pairs, interior, worst_min, worst_rate);
+  EXPECT_GT(pairs, 500);
+  EXPECT_LT(worst_min, 1e-9);
+  EXPECT_LT(worst_rate, 1e-9);
 }
 
 }  // namespace
