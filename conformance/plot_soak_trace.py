@@ -8,8 +8,8 @@ TRACE.csv is written by semsafe-soak (DIR/worst_<family>_<level>.csv): one row p
 filter's outcome, the filter's own h_min per category and the judge's minimum per category. One
 panel per category (C_self, C_env, C_sem; C_lim when it comes close): the judge's value (solid)
 against the filter's (dashed), h = 0 marked, and the steps the filter flagged shaded (slack
-orange, fallback red, rejected input grey). A judge curve below zero outside a shaded band is a
-silent violation. Exit status 2 when matplotlib or numpy is missing (a plot was asked for).
+orange, fallback red, rejected input grey); violating steps are dotted orange when the filter saw
+them (its own h < 0, or slack/fallback) and crossed red when silent. Exit status 2 when matplotlib or numpy is missing (a plot was asked for).
 """
 import csv
 import glob
@@ -18,6 +18,7 @@ import sys
 
 CATS = ["C_lim", "C_self", "C_env", "C_sem"]
 SHADE = {"slack": "#f5a623", "fallback": "#d0021b", "invalid": "#9b9b9b"}
+VIOLATION_TOLERANCE = 1e-4  # a constraint below -1e-4 (m, rad, rad/s, N·m) is violated, as in the soak
 
 
 def read_trace(path):
@@ -72,9 +73,17 @@ def plot(path, png):
         ax.plot(t, j, color="#1f3a93", lw=1.4, label="judge (executed trajectory)")
         ax.plot(t, fl, color="#2ca02c", lw=1.0, ls="--", label="filter's own h_min")
         ax.axhline(0.0, color="k", lw=0.8)
-        silent = (j < -1e-6) & np.array([o in ("nominal", "modified") for o in outcome])
+        # the judge's violation threshold; silent: the filter reported h >= 0 without slack/fallback
+        violating = j < -VIOLATION_TOLERANCE
+        unflagged = np.array([o in ("nominal", "modified") for o in outcome])
+        silent = violating & unflagged & ~(fl < 0)
+        seen = violating & ~silent
+        if seen.any():
+            ax.plot(t[seen], j[seen], ".", color="#f5a623", ms=3, label="violation the filter saw")
         if silent.any():
-            ax.plot(t[silent], j[silent], "x", color="#d0021b", ms=4, label="silent violation")
+            ax.plot(t[silent], j[silent], "x", color="#d0021b", ms=5, label="silent violation")
+        if seen.any() or silent.any():
+            ax.legend(loc="lower left", fontsize=8)
         finite = np.concatenate([j[np.isfinite(j)], fl[np.isfinite(fl)]])
         if finite.size:
             lo, hi = float(np.min(finite)), float(np.percentile(finite, 95))

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <limits>
 #include <sstream>
 
 #include "semsafe/dynamics.hpp"
@@ -542,6 +543,14 @@ Episode::Episode(const CellFile& cf, const Scenario& scenario, FilterLevel level
   c_nominal_.source = SEMSAFE_NOMINAL_TASK_TARGETS;
   c_nominal_.targets = c_targets_.data();
   c_nominal_.target_count = c_targets_.size();
+  fault_limit_ = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(n_));
+  for (std::size_t a = 0, o = 0; a < cell.robots.size(); ++a)
+    for (int j = 0; j < cell.robots[a].model.dof(); ++j, ++o) {
+      const JointLimits& lim = cell.robots[a].model.link(j).limits;
+      fault_limit_[static_cast<Eigen::Index>(o)] = level == FilterLevel::kTorque ? lim.torque_max : lim.velocity_max;
+    }
+  fault_nominal_.source = Nominal::Source::kJointCommand;
+  fault_nominal_.joint_command = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(n_));
   c_diag_.struct_size = sizeof c_diag_;
   total_steps_ = static_cast<int>(std::lround(scenario.duration_s / settings.period_s));
   // --- the independent judge, from the cell file and the scenario's ground truth ---
@@ -575,6 +584,25 @@ Vec3 Episode::tcp_position(int arm) const noexcept { return plant_.tcp_pose(arm)
 void Episode::prepare() noexcept {
   const double t = k_ * period_s_;
   plant_.get_state(q_, qd_);
+  fault_ = nullptr;
+  for (const NominalFault& f : scenario_.nominal_faults)
+    if (k_ >= f.first_step && k_ < f.first_step + f.steps) fault_ = &f;
+  if (fault_ != nullptr) {
+    const double sign = k_ % 2 ? 1.0 : -1.0;
+    Eigen::VectorXd& jc = fault_nominal_.joint_command;
+    switch (fault_->kind) {
+      case NominalFault::Kind::kNaN: jc.setConstant(std::numeric_limits<double>::quiet_NaN()); break;
+      case NominalFault::Kind::kSaturating: jc.setConstant(sign * 1e6); break;
+      case NominalFault::Kind::kSignFlip: jc = sign * fault_limit_; break;
+    }
+    c_nominal_.source = SEMSAFE_NOMINAL_JOINT_COMMAND;
+    c_nominal_.joint_command = jc.data();
+    c_nominal_.joint_command_size = n_;
+  } else {
+    c_nominal_.source = SEMSAFE_NOMINAL_TASK_TARGETS;
+    c_nominal_.joint_command = nullptr;
+    c_nominal_.joint_command_size = 0;
+  }
   for (int a = 0; a < 2; ++a) {
     const auto& w = scenario_.waypoints[static_cast<std::size_t>(a)];
     TaskTarget& tt = nominal_.targets[static_cast<std::size_t>(a)];
@@ -624,11 +652,20 @@ void Episode::finish() noexcept {
   diag_.tracking_error = c_diag_.tracking_error;
   if (c_status_ != SEMSAFE_OK) {
     ++st_.invalid;
-    failed_ = true;
+    if (fault_ == nullptr) {  // bad input nobody injected: the episode failed
+      failed_ = true;
+      record(cmd_);
+      return;
+    }
+    // injected bad input, rejected as it must be: the plant gets what the C ABI returned
     record(cmd_);
+    plant_.set_command(cmd_);
+    plant_.step(period_s_);
+    ++st_.steps;
+    ++k_;
     return;
   }
-  judge_.step(q_, qd_, nominal_, judge_cmd_);
+  judge_.step(q_, qd_, fault_ != nullptr ? fault_nominal_ : nominal_, judge_cmd_);
   const Diagnostics& d = judge_.diagnostics();
   const FilterDiagnostics& fd = diag_;
   for (std::size_t c = 0; c < kNumBarrierCategories; ++c) {

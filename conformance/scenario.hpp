@@ -59,6 +59,17 @@ struct Waypoint {
 // before its time and the last after it. `waypoints` must not be empty. noexcept, no allocation.
 Vec3 waypoint_target(const std::vector<Waypoint>& waypoints, double t) noexcept;
 
+// Bad nominal input over a window of steps (adversarial episodes): the nominal becomes a joint
+// command of NaN (rejected by the filter: the episode goes on with the command the C ABI returns),
+// of ±10⁶ (saturating, sign flipping every step) or of ± the joint limit (velocity or torque,
+// sign flipping every step).
+struct NominalFault {
+  enum class Kind { kNaN, kSaturating, kSignFlip };
+  int first_step = 0;
+  int steps = 0;
+  Kind kind = Kind::kNaN;
+};
+
 struct Scenario {
   std::string name;         // "table4_electronics", "random_0000002a"
   std::string description;  // one line for people
@@ -72,6 +83,7 @@ struct Scenario {
   std::array<std::vector<Waypoint>, 2> waypoints;  // per arm; empty = hold the posture
   double duration_s = 6.0;
   std::uint64_t seed = 0;   // random episodes: the seed; Table 4: 0
+  std::vector<NominalFault> nominal_faults;  // none by default
 };
 
 // A cell file loaded twice: the C++ Cell (scenarios, simulator, judge) and the C ABI cell handle the
@@ -251,7 +263,10 @@ class Episode {
   sim::CellSimulator plant_;
   std::size_t n_ = 0;
   Eigen::VectorXd q_, qd_, cmd_, nominal_cmd_, judge_cmd_;
+  Eigen::VectorXd fault_limit_;  // per joint: velocity_max (velocity level) or torque_max
+  const NominalFault* fault_ = nullptr;  // the fault active this step (prepare), or none
   Nominal nominal_;  // the judge's nominal (the same targets as c_targets_)
+  Nominal fault_nominal_;  // a joint command while a fault is active
   std::array<semsafe_task_target_t, 2> c_targets_{};
   semsafe_nominal_t c_nominal_{};
   semsafe_status_t c_status_ = SEMSAFE_ERR_WRONG_STATE;

@@ -2,9 +2,9 @@
 // by the independent judge (judge/), grouped by family, with a JSON and a Markdown report.
 //
 //   semsafe-soak [--episodes N] [--seed S] [--level velocity|torque|both] [--out DIR] [--jobs J]
-//                [--seconds T] [--fail-on silent|violations] [--cell FILE]
+//                [--seconds T] [--fail-on silent|violations] [--cell FILE] [--family NAME] [--no-traces]
 //
-// Families (episode i runs family i mod 5, seeded with S + i; every episode is Sem-CBF through the
+// Families (episode i runs family i mod 7, or every episode the --family, seeded with S + i; every episode is Sem-CBF through the
 // C ABI, as vendors link it):
 //   random_rules      random rules from the rule base on random clutter (the conformance generator)
 //   swap_holding      both arms swap places while holding what the scene gives them, so that they
@@ -13,6 +13,12 @@
 //   liquid_over       the UR5e carries the filled cup to a target jittered around and beyond the
 //                     laptop (Table 4's electronics scene)
 //   stale_scene       random episodes whose scene is never refreshed and goes stale after 0.3–1 s
+//   nominal_faults    random episodes whose nominal turns, twice, into NaN (10 steps, rejected),
+//                     ±10⁶ (10 steps) and ± the joint limits (50 steps), the sign flipping each step
+//   sweep_prism       the UR10e's wet funnel swept straight across the laptop's not_above prism, in
+//                     a random direction and height (Table 4's electronics scene)
+// The worst episode of each family and level is replayed and written step by step to
+// DIR/worst_<family>_<level>.csv (conformance/plot_soak_trace.py draws it).
 // Exit status: 0 when no episode violated silently (and, with --fail-on violations, none violated
 // at all), 3 otherwise, 1 on errors, 2 on bad arguments.
 #include <algorithm>
@@ -44,8 +50,8 @@ using namespace semsafe::conformance;
 namespace sem = semsafe::semantics;
 using nlohmann::json;
 
-const char* kFamilies[] = {"random_rules", "swap_holding", "keep_out_target", "liquid_over", "stale_scene"};
-constexpr int kNumFamilies = 5;
+const char* kFamilies[] = {"random_rules", "swap_holding", "keep_out_target", "liquid_over", "stale_scene", "nominal_faults", "sweep_prism"};
+constexpr int kNumFamilies = 7;
 const char* kCat[4] = {"C_lim", "C_self", "C_env", "C_sem"};
 
 struct Job {
@@ -111,6 +117,36 @@ Scenario make_scenario(const Cell& cell, const Job& j, double seconds, double& m
       Scenario sc = random_scenario(cell, j.seed, seconds);
       max_age = 0.3 + 0.35 * (u(rng) + 1.0);
       sc.name = "stale_" + sc.name;
+      return sc;
+    }
+    case 5: {  // nominal_faults: NaN, then saturating, then sign-flipping nominals, twice
+      Scenario sc = random_scenario(cell, j.seed, seconds);
+      const int total = static_cast<int>(std::lround(seconds / 0.002));
+      for (const double at : {0.15 + 0.2 * (u(rng) + 1.0), 0.6 + 0.1 * (u(rng) + 1.0)}) {
+        const int k0 = static_cast<int>(at * total);
+        sc.nominal_faults.push_back({k0, 10, NominalFault::Kind::kNaN});
+        sc.nominal_faults.push_back({k0 + 10, 10, NominalFault::Kind::kSaturating});
+        sc.nominal_faults.push_back({k0 + 20, 50, NominalFault::Kind::kSignFlip});
+      }
+      sc.name = "faults_" + sc.name;
+      return sc;
+    }
+    case 6: {  // sweep_prism: the UR10e's wet funnel swept across the laptop's not_above prism
+      Scenario sc = table4_scenario(cell, "table4_electronics", seconds);
+      const sem::SceneObject* laptop = nullptr;
+      for (const sem::SceneObject& o : sc.scene.objects)
+        if (o.id == "laptop") laptop = &o;
+      if (laptop == nullptr) throw Error(ErrorCode::kInvalidArgument, "soak: table4_electronics has no laptop");
+      const Vec3 c = laptop->pose * laptop->shape.centroid();
+      const double ang = M_PI * u(rng), half = 0.35 + 0.1 * u(rng), z = c.z() + 0.2 + 0.1 * u(rng);
+      const Vec3 d(std::cos(ang), std::sin(ang), 0.0);
+      const Vec3 mid(c.x() + 0.05 * u(rng), c.y() + 0.05 * u(rng), z);
+      sc.waypoints[1] = {{0.1 * seconds, mid - half * d}, {0.5 * seconds, mid}, {0.9 * seconds, mid + half * d}};
+      sc.waypoints[0].clear();  // the UR5e holds its posture
+      char b[32];
+      std::snprintf(b, sizeof b, "sweep_prism_%08llx", static_cast<unsigned long long>(j.seed));
+      sc.name = b;
+      sc.seed = j.seed;
       return sc;
     }
     default: return random_scenario(cell, j.seed, seconds);
@@ -187,7 +223,7 @@ int main(int argc, char** argv) {
   for (int f = 0; f < kNumFamilies; ++f)
     if (only_family == kFamilies[f]) family_filter = f;
   if (!only_family.empty() && family_filter < 0) {
-    std::fprintf(stderr, "semsafe-soak: unknown --family '%s' (random_rules, swap_holding, keep_out_target, liquid_over, stale_scene)\n",
+    std::fprintf(stderr, "semsafe-soak: unknown --family '%s' (random_rules, swap_holding, keep_out_target, liquid_over, stale_scene, nominal_faults, sweep_prism)\n",
                  only_family.c_str());
     return 2;
   }

@@ -27,7 +27,8 @@ using detail::arm_count;
 // null): the same query at q + ε q̇, for the exact drift term.
 void SemanticRowBuilder::distance_row(const BarrierContext& ctx, const geometry::DistanceResult& r, const geometry::DistanceResult* r_eps,
                                       int arm_index, int link, double radius_b, double margin, const char* rule_name, const char* detail,
-                                      RowEmitter& out, BarrierCategory category) noexcept {
+                                      RowEmitter& out, BarrierCategory category, int region_arm, const Vec3* region_point,
+                                      const Vec3* region_point_eps) noexcept {
   if (!r.ok()) return;
   const BarrierParams& s = out.params();
   const double h = r.distance - margin;
@@ -38,14 +39,20 @@ void SemanticRowBuilder::distance_row(const BarrierContext& ctx, const geometry:
   const ArmContext& ab = ctx.arms[static_cast<std::size_t>(arm_index)];
   const Vec3 pb = r.point_b + radius_b * r.normal;
   add_point_gradient(ab, link, pb, r.normal, 1.0, grad);
+  // a region held by another arm moves with it: its witness (or the given point) on that arm's TCP link
+  const ArmContext* ar = region_arm >= 0 ? &ctx.arms[static_cast<std::size_t>(region_arm)] : nullptr;
+  const Vec3 pa = region_point ? *region_point : r.point_a;
+  if (ar) add_point_gradient(*ar, ar->tcp_link, pa, r.normal, -1.0, grad);
   double bias = 0.0;
   if (ctx.level() == FilterLevel::kTorque) {
     bias = point_bias(ab, link, pb, r.normal);
+    if (ar) bias -= point_bias(*ar, ar->tcp_link, pa, r.normal);
     if (r_eps && r_eps->ok() && h < s.exact_drift_distance_m && (r_eps->point_a - r.point_a).norm() < 1e-4 &&
         (r_eps->point_b - r.point_b).norm() < 1e-4) {
       const Vec3 pbe = r_eps->point_b + radius_b * r_eps->normal;
-      const double hdot_eps = r_eps->normal.dot(point_velocity(*ab.model, *ab.ahead, link, pbe).head<3>());
-      bias = (hdot_eps - grad.dot(*ctx.qd)) / BarrierContext::kDriftEps;
+      Vec3 v = point_velocity(*ab.model, *ab.ahead, link, pbe).head<3>();
+      if (ar) v -= point_velocity(*ar->model, *ar->ahead, ar->tcp_link, region_point_eps ? *region_point_eps : r_eps->point_a).head<3>();
+      bias = (r_eps->normal.dot(v) - grad.dot(*ctx.qd)) / BarrierContext::kDriftEps;
     }
   }
   // the row keeps a small robustness margin inside the boundary (polytope witnesses switch between

@@ -62,7 +62,13 @@ void SemanticRowBuilder::rule_rows(const BarrierContext& ctx, const sem::Compile
       if (!obj) break;
       const BarrierParams& s = out.params();
       const Vec3 p = T.translation();
-      const geometry::DistanceResult r = geometry::distance(obj->shape, geometry::Sphere{p, 0.0});
+      const geometry::ConvexPolytope* oshape = &obj->shape;  // an object another arm holds: where its TCP has it now
+      if (obj->held_by >= 0 && obj->held_by < detail::arm_count(ctx)) {
+        const Iso3& TB = tcp_pose_[static_cast<std::size_t>(obj->held_by)];
+        region_world_ = obj->shape.transformed(TB.linear(), TB.translation());
+        oshape = &region_world_;
+      }
+      const geometry::DistanceResult r = geometry::distance(*oshape, geometry::Sphere{p, 0.0});
       if (!r.ok()) break;
       const double v = rule.v_max_mps * speed_scale + s.speed_blend_per_m * std::max(0.0, r.distance - rule.radius_m);
       // outside the radius the bound shrinks as the TCP approaches: v̇ = blend · ṙ, ṙ = n·v_tcp
@@ -77,6 +83,13 @@ void SemanticRowBuilder::rule_rows(const BarrierContext& ctx, const sem::Compile
 
 // keep_out (the object's own shape) and not_above (the vertical prism over its footprint): a
 // distance row per subject body, or for a held subject its hull and its nearest vertices.
+//
+// An object another arm holds is a region that moves with that arm's TCP (its compiled shape is
+// in the TCP frame); the rows then carry the holder's motion too. keep_out: the held shape itself,
+// whose witness is a material point of the holder. not_above: the prism over the object's
+// bounding circle about its centroid (containing the footprint, so conservative), which
+// translates with the centroid whatever the object's rotation. The subject's own held object is
+// no region for itself.
 void SemanticRowBuilder::region_rows(const BarrierContext& ctx, const sem::CompiledRule& rule, const sem::CompiledObject* obj,
                                      bool held_subject, double extra_margin, RowEmitter& out) noexcept {
   const int arm = rule.subject.arm;
@@ -84,29 +97,64 @@ void SemanticRowBuilder::region_rows(const BarrierContext& ctx, const sem::Compi
   const int tcp_link = aw.tcp_link;
   const char* rname = rule.name.data();
   const bool torque = ctx.level() == FilterLevel::kTorque;
-  if (!obj || obj->held_by >= 0) return;
+  if (!obj) return;
+  const int region_arm = obj->held_by;
+  if (region_arm == arm || region_arm >= detail::arm_count(ctx)) return;
+  const bool moving = region_arm >= 0;
   const bool keep_out = rule.type == sem::RuleType::kKeepOut;
   const double margin = (keep_out ? rule.margin_m : 0.0) + extra_margin;
-  geometry::Box prism;
-  if (!keep_out) {
-    // the vertical prism over the footprint (its AABB, inflated by the margin), from the
-    // object's bottom to 3 m above its top
-    const Vec3 lo(obj->aabb_min.x() - rule.margin_m, obj->aabb_min.y() - rule.margin_m, obj->aabb_min.z());
-    const Vec3 hi(obj->aabb_max.x() + rule.margin_m, obj->aabb_max.y() + rule.margin_m, obj->aabb_max.z() + 3.0);
-    prism.center = 0.5 * (lo + hi);
-    prism.half_extents = 0.5 * (hi - lo);
+  // the prism from the object's bottom to 3 m above its top, over its footprint inflated by the margin
+  const auto make_prism = [&](const Vec3& lo_in, const Vec3& hi_in) {
+    const Vec3 lo(lo_in.x() - rule.margin_m, lo_in.y() - rule.margin_m, lo_in.z());
+    const Vec3 hi(hi_in.x() + rule.margin_m, hi_in.y() + rule.margin_m, hi_in.z() + 3.0);
+    geometry::Box b;
+    b.center = 0.5 * (lo + hi);
+    b.half_extents = 0.5 * (hi - lo);
+    return b;
+  };
+  const geometry::ConvexPolytope* region = &obj->shape;
+  const geometry::ConvexPolytope* region_eps = &obj->shape;
+  geometry::Box prism, prism_eps;
+  Vec3 centroid = Vec3::Zero(), centroid_eps = Vec3::Zero();
+  if (moving) {
+    const ArmContext& ab = ctx.arms[static_cast<std::size_t>(region_arm)];
+    const Iso3& TB = tcp_pose_[static_cast<std::size_t>(region_arm)];
+    region_world_ = obj->shape.transformed(TB.linear(), TB.translation());
+    region = &region_world_;
+    centroid = region_world_.centroid();
+    double rad = 0.0;
+    for (int v = 0; v < region_world_.num_vertices(); ++v) rad = std::max(rad, (region_world_.vertex(v) - centroid).norm());
+    const Vec3 ext(rad, rad, rad);
+    if (!keep_out) prism = make_prism(centroid - ext, centroid + ext);
+    if (torque) {
+      const Iso3& TBe = ab.ahead->frame[static_cast<std::size_t>(ab.tcp)];
+      region_world_eps_ = obj->shape.transformed(TBe.linear(), TBe.translation());
+      region_eps = &region_world_eps_;
+      centroid_eps = region_world_eps_.centroid();
+      if (!keep_out) prism_eps = make_prism(centroid_eps - ext, centroid_eps + ext);
+    }
+  } else if (!keep_out) {
+    prism = prism_eps = make_prism(obj->aabb_min, obj->aabb_max);
   }
-  auto region_distance = [&](const auto& shape) { return keep_out ? geometry::distance(obj->shape, shape) : geometry::distance(prism, shape); };
+  const auto query = [&](const auto& shape, bool at_eps) {
+    return keep_out ? geometry::distance(at_eps ? *region_eps : *region, shape) : geometry::distance(at_eps ? prism_eps : prism, shape);
+  };
+  // the region's velocity point: the witness on a held shape (keep_out), the prism's centroid (not_above)
+  const Vec3* rp = moving && !keep_out ? &centroid : nullptr;
+  const Vec3* rp_eps = moving && !keep_out ? &centroid_eps : nullptr;
+  const auto row = [&](const geometry::DistanceResult& r, const geometry::DistanceResult* re, int link, double radius, const char* detail) {
+    distance_row(ctx, r, re, arm, link, radius, margin, rname, detail, out, BarrierCategory::kSemantic, region_arm, rp, rp_eps);
+  };
   if (held_subject) {
     geometry::DistanceResult re;
-    if (torque) re = region_distance(held_world_eps_);
-    distance_row(ctx, region_distance(held_world_), torque ? &re : nullptr, arm, tcp_link, 0.0, margin, rname, " [held]", out);
+    if (torque) re = query(held_world_eps_, true);
+    row(query(held_world_, false), torque ? &re : nullptr, tcp_link, 0.0, " [held]");
     // Plus the held object's nearest vertices as point rows: when a face of the held object
     // lies parallel to the region's face, the hull witness is the middle of the contact and
     // moves with the mean of its corners; the vertex rows keep each corner out.
     constexpr int kNearest = 4;
     const std::array<int, kNearest> best_v = detail::smallest_vertices<kNearest>(held_world_, [&](const Vec3& p) {
-      const geometry::DistanceResult rv = region_distance(geometry::Sphere{p, 0.0});
+      const geometry::DistanceResult rv = query(geometry::Sphere{p, 0.0}, false);
       return rv.ok() ? rv.distance : std::numeric_limits<double>::infinity();
     });
     static const char* corner[kNearest] = {" [held corner 1]", " [held corner 2]", " [held corner 3]", " [held corner 4]"};
@@ -114,18 +162,16 @@ void SemanticRowBuilder::region_rows(const BarrierContext& ctx, const sem::Compi
       const int v = best_v[static_cast<std::size_t>(c)];
       if (v < 0) continue;
       geometry::DistanceResult rc;
-      if (torque) rc = region_distance(geometry::Sphere{held_world_eps_.vertex(v), 0.0});
-      distance_row(ctx, region_distance(geometry::Sphere{held_world_.vertex(v), 0.0}), torque ? &rc : nullptr, arm, tcp_link, 0.0, margin,
-                   rname, corner[c], out);
+      if (torque) rc = query(geometry::Sphere{held_world_eps_.vertex(v), 0.0}, true);
+      row(query(geometry::Sphere{held_world_.vertex(v), 0.0}, false), torque ? &rc : nullptr, tcp_link, 0.0, corner[c]);
     }
   } else {
     for (std::size_t bi = 0; bi < ctx.bodies.size(); ++bi) {
       const CollisionBody& b = ctx.bodies[bi];
       if (!detail::subject_has_body(ctx, rule.subject, b)) continue;
       geometry::DistanceResult re;
-      if (torque) re = region_distance(ctx.world_eps[bi]);
-      distance_row(ctx, region_distance(ctx.world[bi]), torque ? &re : nullptr, arm, b.link, b.shape.radius, margin, rname,
-                   b.name.c_str() + b.name.find('/'), out);
+      if (torque) re = query(ctx.world_eps[bi], true);
+      row(query(ctx.world[bi], false), torque ? &re : nullptr, b.link, b.shape.radius, b.name.c_str() + b.name.find('/'));
     }
   }
 }

@@ -62,7 +62,7 @@ semsafe_add_test(conformance_capi_episode_test SOURCES capi_episode_test.cpp LIB
 # The coverage holes the independent judge found, each shown with the filter blind to it and closed.
 semsafe_add_test(conformance_judge_holes_test SOURCES judge_holes_test.cpp LIBS semsafe_conformance_lib LABELS conformance)
 
-# semsafe-soak: 250 seeds × both levels = 500 randomized adversarial episodes in five families,
+# semsafe-soak: 250 seeds × both levels = 500 randomized adversarial episodes in seven families,
 # judged by the independent judge (≈ 2.5 min on 2 cores); fails on any silent violation. Under the
 # sanitizers a tenth (they check memory and UB, not statistics).
 if(NOT SEMSAFE_SANITIZED_TESTS)
@@ -73,3 +73,9 @@ endif()
 add_test(NAME soak_judged COMMAND $<TARGET_FILE:semsafe-soak> --episodes ${_soak_seeds} --level both --seed 1 --jobs 2
                                   --out ${_out}/soak --fail-on silent)
 set_tests_properties(soak_judged PROPERTIES LABELS "conformance;soak" TIMEOUT 1800)
+# Regression episodes the soak found, each judged with --fail-on violations: the UR5e's jug carried
+# over a cup the UR10e holds (the rule's region moves with the other arm: 338 silent steps, 10 cm
+# into the prism, before the region rows followed the holder).
+add_test(NAME soak_regression_held_region COMMAND $<TARGET_FILE:semsafe-soak> --family swap_holding --seed 16 --episodes 1
+                                  --level torque --jobs 1 --no-traces --out ${_out}/soak_regression_held_region --fail-on violations)
+set_tests_properties(soak_regression_held_region PROPERTIES LABELS "conformance;soak" TIMEOUT 300)

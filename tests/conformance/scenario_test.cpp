@@ -103,4 +103,23 @@ TEST(Episode, CountsAgreeWithARecountAndSemCbfKeepsCsem) {
   }
 }
 
+// Injected bad nominals: the NaN window is rejected step by step (counted as invalid, flagged for
+// the judge) and the episode goes on with the command the C ABI returns; the saturating and
+// sign-flipping windows are accepted and filtered. Both levels, the Table 4 electronics scene.
+TEST(Episode, InjectedNominalFaultsAreRejectedOrFilteredAndTheEpisodeGoesOn) {
+  Scenario s = table4_scenario(cell(), "table4_electronics", 2.0);
+  s.nominal_faults = {{200, 10, NominalFault::Kind::kNaN}, {210, 10, NominalFault::Kind::kSaturating}, {220, 40, NominalFault::Kind::kSignFlip}};
+  for (const FilterLevel lv : {FilterLevel::kVelocity, FilterLevel::kTorque}) {
+    SCOPED_TRACE(lv == FilterLevel::kTorque ? "torque" : "velocity");
+    Episode e(cell_file(), s, lv, FilterMode::kSem);
+    while (!e.done()) e.step();
+    e.run_judge();
+    const EpisodeStats st = e.stats();
+    EXPECT_EQ(st.steps, 1000);
+    EXPECT_EQ(st.invalid, 10);
+    EXPECT_EQ(st.judge.silent[0] + st.judge.silent[1] + st.judge.silent[2] + st.judge.silent[3], 0) << e.judge_report().describe();
+    EXPECT_EQ(st.judge.violating[0], 0) << e.judge_report().describe();  // joint limits: the saturating nominal never reaches the plant
+  }
+}
+
 }  // namespace

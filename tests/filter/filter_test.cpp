@@ -897,6 +897,50 @@ TEST(SemanticRows, PresentForTheSceneAndMatchFiniteDifferences) {
     }
 }
 
+// A rule's object held by the other arm is a region that moves with that arm: the electronics
+// scene with the UR10e's funnel made hot gives the UR5e keep_out rules (its tool, its cup) against
+// the funnel. The rows exist, are built at the funnel's pose in the UR10e's hand (the row's h
+// equals the distance the geometry gives there), and their rates carry both arms' motion (finite
+// differences of h along random motions of both arms).
+TEST(SemanticRows, ARegionHeldByTheOtherArmMovesWithIt) {
+  using namespace semsafe;
+  using namespace semsafe::semantics;
+  const Cell& c = cell();
+  Scene scene = load_scene_file(semsafe::testing::model_path("scenes/table4_electronics.json"), SceneLimits::for_cell(c));
+  int funnel = -1;
+  for (std::size_t i = 0; i < scene.objects.size(); ++i)
+    if (scene.objects[i].id == "funnel") funnel = static_cast<int>(i);
+  ASSERT_GE(funnel, 0);
+  ASSERT_EQ(scene.holder_of(funnel), 1);
+  scene.objects[static_cast<std::size_t>(funnel)].attributes = AttributeSet{}.add(Attribute::kHot);
+  std::vector<SourcedRules> sources{{RuleSource::kBuiltIn, "builtin", builtin_rules(scene)}};
+  const MergedRules merged = merge_rules(sources, scene);
+  for (FilterLevel level : {FilterLevel::kVelocity, FilterLevel::kTorque}) {
+    SceneBuffer bf{SceneCapacity{}, 1e9}, bg{SceneCapacity{}, 1e9};
+    bf.publish(scene, merged);
+    bg.publish(scene, merged);
+    CellFilter f(c, level, exact_row_settings(), semsafe::testing::cell_environment());
+    CellFilter g(c, level, exact_row_settings(), semsafe::testing::cell_environment());
+    f.attach_scene(&bf);
+    g.attach_scene(&bg);
+    std::mt19937 rng(23);
+    RowCheck check;
+    int rows = 0;
+    Eigen::VectorXd q, qd, tau;
+    for (int trial = 0; trial < 30; ++trial) {
+      random_state(f, rng, q, qd, tau);
+      const auto moving = [](const std::string& n) { return n.find("keep_out(ur5e.") != std::string::npos && n.find(", funnel)") != std::string::npos; };
+      check_rows_fd(f, g, q, qd, tau, moving, check);
+      for (int r = 0; r < f.rows().size; ++r) rows += moving(f.row_name(r));
+    }
+    std::printf("[%s] keep_out rows against the held funnel: %d, %d checked, worst relative |row − FD| %.2e (%s)\n",
+                level == FilterLevel::kTorque ? "torque" : "velocity", rows, check.checked, check.worst, check.worst_name.c_str());
+    EXPECT_GT(rows, 30);
+    EXPECT_GT(check.checked, 30);
+    EXPECT_LT(check.worst, level == FilterLevel::kTorque ? 1e-3 : 1e-6);
+  }
+}
+
 // Sem-CBF keeps the carried cup out of the prism over the laptop and upright, where Geo-CBF
 // (geometry only) lets the nominal carry it straight over the laptop.
 TEST(SemanticRows, SemCbfKeepsTheRulesWhereGeoCbfDoesNot) {

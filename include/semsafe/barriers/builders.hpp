@@ -171,9 +171,14 @@ class SemanticRowBuilder {
     Vec3 p;
     double w;
   };
+  // One distance row: r's side b is a material point of `arm`'s `link` (radius_b off its witness);
+  // side a is fixed in the world, or — region_arm ≥ 0 — moves with that arm's TCP link (a rule's
+  // region around an object another arm holds) with the velocity of its witness, or of
+  // region_point when given (region_point_eps: the same at q + ε q̇, for r_eps).
   void distance_row(const BarrierContext& ctx, const geometry::DistanceResult& r, const geometry::DistanceResult* r_eps, int arm,
                     int link, double radius_b, double margin, const char* rule_name, const char* detail, RowEmitter& out,
-                    BarrierCategory category = BarrierCategory::kSemantic) noexcept;
+                    BarrierCategory category = BarrierCategory::kSemantic, int region_arm = -1, const Vec3* region_point = nullptr,
+                    const Vec3* region_point_eps = nullptr) noexcept;
   // C_env (static obstacles) and C_self (the other arms' bodies and held objects, the own arm's
   // distant links) rows of every held object.
   void held_body_rows(const BarrierContext& ctx, const semantics::CompiledScene& scene, RowEmitter& out) noexcept;
@@ -197,6 +202,8 @@ class SemanticRowBuilder {
 
   geometry::ConvexPolytope held_world_;      // scratch: a held object in the world
   geometry::ConvexPolytope held_world_eps_;  // the same at q + ε q̇
+  geometry::ConvexPolytope region_world_;    // scratch: a rule's object held by another arm, in the world
+  geometry::ConvexPolytope region_world_eps_;  // the same at q + ε q̇
   std::vector<std::string> held_table_names_;  // per arm: "held_above_table(<arm>.held_object)"
   std::vector<std::string> held_names_;        // per arm: "<arm>.held_object ~ "
   std::vector<std::string> held_detail_;       // per arm: "<arm>.held_object" (the other side of a held pair)
