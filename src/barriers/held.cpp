@@ -5,6 +5,7 @@
 // within_arm_min_separation links from the TCP link. Far pairs use the bounding spheres (the
 // object's about its centroid, a material point), as the planned pair rows do.
 #include <cmath>
+#include <cstdio>
 
 #include "terms.hpp"
 
@@ -24,20 +25,42 @@ void SemanticRowBuilder::held_pair_row(const BarrierContext& ctx, int arm_a, con
   if (!far) r = capsule_b ? geometry::distance(A.world, *capsule_b) : geometry::distance(A.world, held_b->world);
   if (!r.ok()) return;
   const double h = r.distance - s.margin_self_m;
-  const int row = out.push_dynamic(BarrierCategory::kSelf, h, held_names_[static_cast<std::size_t>(arm_a)].c_str(), detail);
-  if (row < 0) return;
-  // material witnesses: on the held object (its surface point, or its centroid in the far field)
-  // and on B (a capsule's axis point; the other held object's surface point or centroid)
-  const Vec3 pa = far ? A.center : r.point_a;
-  const Vec3 pb = capsule_b ? Vec3(r.point_b + capsule_b->radius * r.normal) : (far ? center_b : r.point_b);
   const ArmContext &aa = ctx.arms[static_cast<std::size_t>(arm_a)], &ab = ctx.arms[static_cast<std::size_t>(arm_b)];
-  Eigen::VectorXd& grad = out.grad();
-  add_point_gradient(ab, link_b, pb, r.normal, 1.0, grad);
-  add_point_gradient(aa, aa.tcp_link, pa, r.normal, -1.0, grad);
-  double bias = 0.0;
-  if (ctx.level() == FilterLevel::kTorque) bias = point_bias(ab, link_b, pb, r.normal) - point_bias(aa, aa.tcp_link, pa, r.normal);
-  // a held object is a polytope whose witness switches between vertices: the polytope rows' margin
-  out.emit(row, BarrierCategory::kSelf, h - s.semantic_robustness_m, 0.0, bias, *ctx.qd);
+  const int row = out.push_dynamic(BarrierCategory::kSelf, h, held_names_[static_cast<std::size_t>(arm_a)].c_str(), detail);
+  if (row >= 0) {  // (a row beyond the capacity is counted by push_dynamic, as are the end rows below)
+    // material witnesses: on the held object (its surface point, or its centroid in the far field)
+    // and on B (a capsule's axis point; the other held object's surface point or centroid)
+    const Vec3 pa = far ? A.center : r.point_a;
+    const Vec3 pb = capsule_b ? Vec3(r.point_b + capsule_b->radius * r.normal) : (far ? center_b : r.point_b);
+    Eigen::VectorXd& grad = out.grad();
+    add_point_gradient(ab, link_b, pb, r.normal, 1.0, grad);
+    add_point_gradient(aa, aa.tcp_link, pa, r.normal, -1.0, grad);
+    double bias = 0.0;
+    if (ctx.level() == FilterLevel::kTorque) bias = point_bias(ab, link_b, pb, r.normal) - point_bias(aa, aa.tcp_link, pa, r.normal);
+    // a held object is a polytope whose witness switches between vertices: the polytope rows' margin
+    out.emit(row, BarrierCategory::kSelf, h - s.semantic_robustness_m, 0.0, bias, *ctx.qd);
+  }
+  // Near a capsule: its two axis ends against the separating plane through the held object's
+  // witness, n·(end − x_A) − r_B (as for the obstacles' end rows). The smaller is the distance; the
+  // rate of every point of the capsule lies between the ends' rates, so the witness jumping along
+  // a capsule that lies parallel to a face of the held object cannot take the pair in.
+  if (far || !capsule_b || (capsule_b->b - capsule_b->a).squaredNorm() == 0.0) return;
+  static const char* const end_detail[2] = {" (end a)", " (end b)"};
+  for (int e = 0; e < 2; ++e) {
+    const Vec3& end = e == 0 ? capsule_b->a : capsule_b->b;
+    const double he = r.normal.dot(end - r.point_a) - capsule_b->radius - s.margin_self_m;
+    char name[128];
+    std::snprintf(name, sizeof name, "%s%s", detail, end_detail[e]);
+    const int erow = out.push_dynamic(BarrierCategory::kSelf, he, held_names_[static_cast<std::size_t>(arm_a)].c_str(), name);
+    if (erow < 0) continue;
+    Eigen::VectorXd& g = out.grad();
+    g.setZero();
+    add_point_gradient(ab, link_b, end, r.normal, 1.0, g);
+    add_point_gradient(aa, aa.tcp_link, r.point_a, r.normal, -1.0, g);
+    double eb = 0.0;
+    if (ctx.level() == FilterLevel::kTorque) eb = point_bias(ab, link_b, end, r.normal) - point_bias(aa, aa.tcp_link, r.point_a, r.normal);
+    out.emit(erow, BarrierCategory::kSelf, he - s.semantic_robustness_m, 0.0, eb, *ctx.qd);
+  }
 }
 
 void SemanticRowBuilder::held_body_rows(const BarrierContext& ctx, const sem::CompiledScene& scene, RowEmitter& out) noexcept {

@@ -941,6 +941,44 @@ TEST(SemanticRows, ARegionHeldByTheOtherArmMovesWithIt) {
   }
 }
 
+// A held object against a capsule near it: the capsule's two end rows (against the separating
+// plane through the held object's witness) have the pair's distance as their smaller value, and
+// the pair's rate lies between theirs (velocity level), as for the obstacles' end rows.
+TEST(SemanticRows, HeldObjectCapsuleEndRowsBoundThePairAndItsRate) {
+  using namespace semsafe;
+  SemanticFixture fx;
+  FilterSettings s = exact_row_settings();
+  s.far_field_distance_m = 0.0;
+  CellFilter f(cell(), FilterLevel::kVelocity, s, semsafe::testing::cell_environment());
+  f.attach_scene(&fx.buffer);
+  std::mt19937 rng(29);
+  Eigen::VectorXd q, qd, tau, cmd(f.dof());
+  Nominal nom;
+  int pairs = 0;
+  double worst_min = 0.0, worst_rate = 0.0;
+  for (int trial = 0; trial < 100; ++trial) {
+    random_state(f, rng, q, qd, tau);
+    ASSERT_EQ(f.step(q, qd, nom, cmd), StepStatus::kOk);
+    const RowSet& R = f.rows();
+    for (int r = 0; r + 2 < R.size; ++r) {
+      const std::string& name = f.row_name(r);
+      if (name.find(".held_object ~ ") == std::string::npos || f.row_name(r + 1) != name + " (end a)" || f.row_name(r + 2) != name + " (end b)")
+        continue;
+      if (R.h[r] <= 0.0) continue;
+      ++pairs;
+      const double ha = R.h[r + 1], hb = R.h[r + 2];
+      worst_min = std::max(worst_min, std::abs(std::min(ha, hb) - R.h[r]));
+      const double rate = R.A.row(r).dot(qd) - R.b[r], ra = R.A.row(r + 1).dot(qd) - R.b[r + 1], rb = R.A.row(r + 2).dot(qd) - R.b[r + 2];
+      worst_rate = std::max(worst_rate, std::max(std::min(ra, rb) - rate, rate - std::max(ra, rb)));
+    }
+  }
+  std::printf("%d held-object–capsule pairs: |min(end rows) − h| ≤ %.2e m, rate outside the ends' rates by ≤ %.2e m/s\n", pairs, worst_min,
+              worst_rate);
+  EXPECT_GT(pairs, 200);
+  EXPECT_LT(worst_min, 1e-9);
+  EXPECT_LT(worst_rate, 1e-9);
+}
+
 // Sem-CBF keeps the carried cup out of the prism over the laptop and upright, where Geo-CBF
 // (geometry only) lets the nominal carry it straight over the laptop.
 TEST(SemanticRows, SemCbfKeepsTheRulesWhereGeoCbfDoesNot) {
