@@ -251,8 +251,8 @@ typedef struct semsafe_filter_settings_t {
   double semantic_speed_robustness;  /* C_sem speed/momentum rows act this fraction of their bound below it ([0, 0.5]; default 0.01) */
   /* --- appended in 0.1 --- */
   double velocity_tracking_time_s;   /* velocity level: the plant's velocity-loop time constant [s] ([0, 1]; default 0 = follows
-                                        within one period). The command stays within acceleration_max · max(period_s, this) of
-                                        the measured q̇, so the plant can follow it; see plant_lagging */
+                                        within one period). The command changes by at most acceleration_max · period_s per step;
+                                        this sets how far q̇ may trail it before plant_lagging is reported */
 } semsafe_filter_settings_t;
 /* Fills the defaults of the C++ FilterSettings (and struct_size). NULL is ignored. [rt] */
 SEMSAFE_API void semsafe_filter_settings_default(semsafe_filter_settings_t* settings);
@@ -389,8 +389,8 @@ typedef struct semsafe_diagnostics_t {
   /* --- appended in 0.1 --- */
   int32_t plant_lagging;         /* velocity level, 1: the measured q̇ departs from the previous command by more than the plant
                                     can follow in one period (1.5 · acceleration_max · max(period_s, velocity_tracking_time_s)
-                                    + 1e-3 rad/s): a saturated or disturbed velocity loop; the command is bounded from the
-                                    measured q̇ regardless */
+                                    + 1e-3 rad/s): a saturated or disturbed velocity loop; the command is then bounded from
+                                    the measured q̇ instead of the previous command */
   double tracking_error;         /* velocity level: max over joints of |q̇ − previous command| [rad/s] */
 } semsafe_diagnostics_t;
 /* Copies the diagnostics of the last step. [rt] */

@@ -58,11 +58,13 @@ struct FilterGains : BarrierParams {
   // period ahead with the previous command) instead of the instantaneous one in every row.
   bool sampled_data_correction = true;
   // Velocity level: how long the plant's velocity loop takes to follow a command step [s] (its
-  // first-order time constant; 0 = within one control period). The command never departs from
-  // the measured q̇ by more than acceleration_max · max(period_s, velocity_tracking_time_s), so the
-  // plant can follow it without saturating its acceleration; a measured q̇ further than that from
-  // the previous command is diagnosed (Diagnostics::plant_lagging). Set it to the plant's own value
-  // (the built-in simulator: 1 / velocity_bandwidth_rad_s).
+  // first-order time constant; 0 = within one control period). The command always changes by at
+  // most acceleration_max · period_s per step (from the previous command, or from the measured q̇
+  // when the plant lags), so a loop with this time constant trails it by at most
+  // acceleration_max · velocity_tracking_time_s without saturating; a measured q̇ further than
+  // 1.5 · acceleration_max · max(period_s, this) + 1e-3 rad/s from the previous command is
+  // diagnosed (Diagnostics::plant_lagging). Set it to the plant's own value (the built-in
+  // simulator: 1 / velocity_bandwidth_rad_s).
   double velocity_tracking_time_s = 0.0;
 };
 
