@@ -542,6 +542,22 @@ TEST(BarrierRows, FarFieldRowsBoundTheExactDistanceFromBelow) {
   EXPECT_GT(check.disabled, 0);
 }
 
+// Rows r (a pair's distance) and r + 1, r + 2 (the capsule's end rows against the witness pair's
+// separating plane), velocity level: how far the smaller end value is from the distance, and how
+// far the pair's rate a·q̇ − b lies outside the ends' rates.
+struct EndRowCheck {
+  int pairs = 0, interior = 0;
+  double worst_min = 0.0, worst_rate = 0.0;
+  void add(const RowSet& R, const Eigen::VectorXd& qd, int r) {
+    ++pairs;
+    const double ha = R.h[r + 1], hb = R.h[r + 2];
+    worst_min = std::max(worst_min, std::abs(std::min(ha, hb) - R.h[r]));
+    const double rate = R.A.row(r).dot(qd) - R.b[r], ra = R.A.row(r + 1).dot(qd) - R.b[r + 1], rb = R.A.row(r + 2).dot(qd) - R.b[r + 2];
+    worst_rate = std::max(worst_rate, std::max(std::min(ra, rb) - rate, rate - std::max(ra, rb)));
+    interior += std::abs(ha - hb) < 1e-9 * (1.0 + std::abs(ha));
+  }
+};
+
 // The end rows of a capsule against an obstacle: the smaller of the two ends' values is the
 // capsule's distance (the main row's h, itself checked against finite differences above) and the
 // larger is not below it; the capsule's rate ḣ (velocity level, the main row's a·q̇ − b) lies
@@ -555,8 +571,7 @@ TEST(BarrierRows, ObstacleEndRowsBoundTheCapsuleAndItsRate) {
   std::mt19937 rng(17);
   Eigen::VectorXd q, qd, tau, cmd(f.dof());
   Nominal nom;
-  int pairs = 0, interior = 0;
-  double worst_min = 0.0, worst_rate = 0.0;
+  EndRowCheck c;
   for (int trial = 0; trial < 200; ++trial) {
     random_state(f, rng, q, qd, tau);
     ASSERT_EQ(f.step(q, qd, nom, cmd), StepStatus::kOk);
@@ -566,16 +581,12 @@ TEST(BarrierRows, ObstacleEndRowsBoundTheCapsuleAndItsRate) {
       if (name.rfind("C_env ", 0) != 0 || obstacle_end_row(name) || f.row_name(r + 1) != name + " (end a)" || f.row_name(r + 2) != name + " (end b)")
         continue;
       if (R.h[r] <= 0.0 || R.b[r] == -std::numeric_limits<double>::infinity()) continue;
-      ++pairs;
-      const double ha = R.h[r + 1], hb = R.h[r + 2];
-      worst_min = std::max(worst_min, std::abs(std::min(ha, hb) - R.h[r]));
-      EXPECT_GE(std::max(ha, hb), R.h[r] - 1e-12) << name;
-      const double rate = R.A.row(r).dot(qd) - R.b[r], ra = R.A.row(r + 1).dot(qd) - R.b[r + 1], rb = R.A.row(r + 2).dot(qd) - R.b[r + 2];
-      const double lo = std::min(ra, rb), hi = std::max(ra, rb);
-      worst_rate = std::max(worst_rate, std::max(lo - rate, rate - hi));
-      interior += std::abs(ha - hb) < 1e-9 * (1.0 + std::abs(ha));
+      c.add(R, qd, r);
+      EXPECT_GE(std::max(R.h[r + 1], R.h[r + 2]), R.h[r] - 1e-12) << name;
     }
   }
+  const int pairs = c.pairs, interior = c.interior;
+  const double worst_min = c.worst_min, worst_rate = c.worst_rate;
   std::printf("%d capsule–obstacle pairs (%d with the witness inside the capsule): |min(end rows) − h| ≤ %.2e m, rate outside the ends' "
               "rates by ≤ %.2e m/s\n", pairs, interior, worst_min, worst_rate);
   EXPECT_GT(pairs, 500);
@@ -954,8 +965,7 @@ TEST(SemanticRows, HeldObjectCapsuleEndRowsBoundThePairAndItsRate) {
   std::mt19937 rng(29);
   Eigen::VectorXd q, qd, tau, cmd(f.dof());
   Nominal nom;
-  int pairs = 0;
-  double worst_min = 0.0, worst_rate = 0.0;
+  EndRowCheck c;
   for (int trial = 0; trial < 100; ++trial) {
     random_state(f, rng, q, qd, tau);
     ASSERT_EQ(f.step(q, qd, nom, cmd), StepStatus::kOk);
@@ -964,14 +974,11 @@ TEST(SemanticRows, HeldObjectCapsuleEndRowsBoundThePairAndItsRate) {
       const std::string& name = f.row_name(r);
       if (name.find(".held_object ~ ") == std::string::npos || f.row_name(r + 1) != name + " (end a)" || f.row_name(r + 2) != name + " (end b)")
         continue;
-      if (R.h[r] <= 0.0) continue;
-      ++pairs;
-      const double ha = R.h[r + 1], hb = R.h[r + 2];
-      worst_min = std::max(worst_min, std::abs(std::min(ha, hb) - R.h[r]));
-      const double rate = R.A.row(r).dot(qd) - R.b[r], ra = R.A.row(r + 1).dot(qd) - R.b[r + 1], rb = R.A.row(r + 2).dot(qd) - R.b[r + 2];
-      worst_rate = std::max(worst_rate, std::max(std::min(ra, rb) - rate, rate - std::max(ra, rb)));
+      if (R.h[r] > 0.0) c.add(R, qd, r);
     }
   }
+  const int pairs = c.pairs;
+  const double worst_min = c.worst_min, worst_rate = c.worst_rate;
   std::printf("%d held-object–capsule pairs: |min(end rows) − h| ≤ %.2e m, rate outside the ends' rates by ≤ %.2e m/s\n", pairs, worst_min,
               worst_rate);
   EXPECT_GT(pairs, 200);
