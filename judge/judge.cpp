@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <kdl/chainfksolvervel_recursive.hpp>
 #include <sstream>
+#include <unordered_map>
 
 #include "cell.hpp"
 #include "semsafe/error.hpp"
@@ -36,6 +37,7 @@ struct Constraint {
   int a = -1, b = -1;          // bodies
   int index = -1;              // obstacle, moving sphere or merged rule
   std::string name;
+  int stat = -1;               // index into Report::constraints (and values, running_min)
 };
 
 // A collision body of an arm: a link or tool capsule, or the held object.
@@ -98,8 +100,9 @@ struct Judge::Impl {
   std::vector<FclBody> obstacles;
   std::vector<FclBody> tcp_points;  // per arm: the TCP as a tiny sphere (tool subjects)
   std::vector<Constraint> cons;
-  std::vector<double> values, running_min;
+  std::vector<double> values, running_min;  // per Report::constraints entry
   Report report;
+  std::unordered_map<std::string, int> stat_of;  // constraint name → Report::constraints index
   // per-arm kinematics of the current state, world frame
   struct ArmState {
     std::vector<KDL::Frame> frame;       // 0: base; k: tip of segment k − 1 (k = 1 … dof + 1, dof + 1 = TCP)
@@ -121,14 +124,13 @@ struct Judge::Impl {
       fkv.emplace_back(a.chain);
     }
     for (const MovingObstacle& m : env.moving) moving.push_back(detail::capsule_body(Vector3d::Zero(), Vector3d::Zero(), m.sphere.radius));
-    if (!scene.arms.empty() && scene.arms.size() != cell.arms.size())
-      throw Error(ErrorCode::kInvalidArgument, "judge: the scene names " + std::to_string(scene.arms.size()) + " arms, the cell has " +
-                                                   std::to_string(cell.arms.size()));
-    build_objects();
-    build_bodies();
-    build_constraints();
-    values.assign(cons.size(), kInf);
-    running_min.assign(cons.size(), kInf);
+    for (const geometry::ConvexPolytope& p : env.obstacles) {
+      std::vector<Vector3d> v;
+      for (int k = 0; k < p.num_vertices(); ++k) v.push_back(p.vertex(k));
+      obstacles.push_back(detail::convex_body(v));
+    }
+    check_scene(scene, rules);
+    build_scene();
     st.resize(cell.arms.size());
     for (std::size_t a = 0; a < cell.arms.size(); ++a) {
       const int m = cell.arms[a].dof + 2;
@@ -137,9 +139,54 @@ struct Judge::Impl {
       st[a].w.resize(static_cast<std::size_t>(m));
       st[a].tf.resize(static_cast<std::size_t>(m));
     }
+    reset();
+  }
+
+  void check_scene(const sem::Scene& sc, const sem::MergedRules& r) const {
+    if (!sc.arms.empty() && sc.arms.size() != cell.arms.size())
+      throw Error(ErrorCode::kInvalidArgument, "judge: the scene names " + std::to_string(sc.arms.size()) + " arms, the cell has " +
+                                                   std::to_string(cell.arms.size()));
+    for (const sem::Grasp& g : sc.grasps)
+      if (g.object < 0 || g.object >= static_cast<int>(sc.objects.size()) || g.arm < 0 || g.arm >= static_cast<int>(cell.arms.size()))
+        throw Error(ErrorCode::kInvalidArgument, "judge: a grasp names object " + std::to_string(g.object) + " of arm " + std::to_string(g.arm) +
+                                                     " (the scene has " + std::to_string(sc.objects.size()) + " objects)");
+    for (const sem::MergedRule& mr : r.rules)
+      if (mr.object_index >= static_cast<int>(sc.objects.size()))
+        throw Error(ErrorCode::kInvalidArgument, "judge: a merged rule names object " + std::to_string(mr.object_index) + " (the scene has " +
+                                                     std::to_string(sc.objects.size()) + " objects)");
+  }
+
+  // (Re)builds everything that depends on the scene: objects, bodies, constraints; a constraint
+  // keeps its Report::constraints entry (matched by name) across scenes.
+  void build_scene() {
+    objects.clear();
+    bodies.clear();
+    tcp_points.clear();
+    cons.clear();
+    build_objects();
+    build_bodies();
+    build_constraints();
+    for (Constraint& c : cons) {
+      const auto [it, fresh] = stat_of.emplace(c.name, static_cast<int>(report.constraints.size()));
+      c.stat = it->second;
+      if (fresh) {
+        ConstraintStats s;
+        s.name = c.name;
+        s.category = c.category;
+        report.constraints.push_back(std::move(s));
+      }
+    }
+    values.assign(report.constraints.size(), kInf);
+    running_min.resize(report.constraints.size(), kInf);
     body_tf.resize(bodies.size());
     body_center.resize(bodies.size());
-    reset();
+  }
+
+  void set_scene(const sem::Scene& sc, const sem::MergedRules& r) {
+    check_scene(sc, r);
+    scene = sc;
+    rules = r;
+    build_scene();
   }
 
   void build_objects() {
@@ -156,11 +203,6 @@ struct Judge::Impl {
       for (const sem::Grasp& g : scene.grasps)
         if (g.object == static_cast<int>(i)) o.pose = g.tcp_T_object;
       objects.push_back(std::move(o));
-    }
-    for (const geometry::ConvexPolytope& p : env.obstacles) {
-      std::vector<Vector3d> v;
-      for (int k = 0; k < p.num_vertices(); ++k) v.push_back(p.vertex(k));
-      obstacles.push_back(detail::convex_body(v));
     }
   }
 
@@ -265,13 +307,17 @@ struct Judge::Impl {
     report.min_value.fill(kInf);
     report.worst_constraint.fill(-1);
     report.first_step.fill(-1);
-    for (const Constraint& c : cons) {
+    stat_of.clear();
+    for (Constraint& c : cons) {  // constraints of earlier scenes are forgotten
+      c.stat = static_cast<int>(report.constraints.size());
+      stat_of.emplace(c.name, c.stat);
       ConstraintStats s;
       s.name = c.name;
       s.category = c.category;
       report.constraints.push_back(std::move(s));
     }
-    std::fill(running_min.begin(), running_min.end(), kInf);
+    values.assign(report.constraints.size(), kInf);
+    running_min.assign(report.constraints.size(), kInf);
   }
 
   // --- kinematics of one state ---
@@ -477,13 +523,14 @@ struct Judge::Impl {
     for (int k = 0; finite && k < n; ++k) finite = std::isfinite(q[k]) && std::isfinite(qd[k]);
     if (!finite || !kinematics(q, qd)) {
       std::fill(values.begin(), values.end(), kInf);
-      for (std::size_t i = 0; i < cons.size(); ++i)
-        if (cons[i].category == 0) values[i] = -kInf;
+      for (const Constraint& c : cons)
+        if (c.category == 0) values[static_cast<std::size_t>(c.stat)] = -kInf;
       cat[0] = -kInf;
       return cat;
     }
-    for (std::size_t i = 0; i < cons.size(); ++i) {
-      const Constraint& c = cons[i];
+    std::fill(values.begin(), values.end(), kInf);
+    for (const Constraint& c : cons) {
+      const auto i = static_cast<std::size_t>(c.stat);
       double v = kInf;
       switch (c.kind) {
         case Kind::kJointPosition: {
@@ -576,7 +623,8 @@ struct Judge::Impl {
       silent[ci] = f.present && f.enforced[ci] && !f.flagged && f.h_min[ci] >= 0.0;
       if (silent[ci]) ++report.silent_steps[ci];
     }
-    for (std::size_t i = 0; i < cons.size(); ++i) {
+    for (const Constraint& c : cons) {
+      const auto i = static_cast<std::size_t>(c.stat);
       const double v = values[i];
       ConstraintStats& s = report.constraints[i];
       const auto ci = static_cast<std::size_t>(s.category);
@@ -617,6 +665,7 @@ bool Judge::observe(const double* q, const double* qd, const double* u, double t
   return impl_->observe(q, qd, u, t_s, filter);
 }
 const Report& Judge::report() const noexcept { return impl_->report; }
+void Judge::set_scene(const semantics::Scene& scene, const semantics::MergedRules& rules) { impl_->set_scene(scene, rules); }
 void Judge::reset() { impl_->reset(); }
 
 std::string Report::describe() const {

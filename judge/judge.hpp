@@ -106,15 +106,23 @@ class Judge {
   Judge& operator=(Judge&&) noexcept;
 
   int dof() const noexcept;  // stacked joints (cell order)
-  // The value of every constraint (report().constraints order) at one state: q, q̇, command u
-  // (size dof each; u may be null: commands not judged), at time t [s] (moving obstacles).
-  // Returns the per-category minimum. Non-finite input gives −∞ for C_lim.
+  // The value of every constraint (report().constraints order; +∞ for a constraint of an earlier
+  // scene that the current one does not have) at one state: q, q̇, command u (size dof each; u may
+  // be null: commands not judged), at time t [s] (moving obstacles). Returns the per-category
+  // minimum. Non-finite input gives −∞ for C_lim.
   std::array<double, kCategories> evaluate(const double* q, const double* qd, const double* u, double t_s);
   const std::vector<double>& values() const noexcept;  // of the last evaluate()
+  // The ground truth changed (an object moved, was grasped or released, the rules changed): the
+  // following steps are judged against this scene. The report goes on: a constraint of the new
+  // scene with the name of an earlier one (the same bodies, obstacle or rule) continues its
+  // statistics; new ones are appended to report().constraints; those the scene no longer has
+  // keep their statistics. Throws semsafe::Error (and keeps the previous scene) when the scene's
+  // arms do not match the cell or a grasp or rule names an object the scene lacks. Allocates.
+  void set_scene(const semantics::Scene& scene, const semantics::MergedRules& rules);
   // Judges one executed step (evaluate + bookkeeping). Returns whether the step was silent.
   bool observe(const double* q, const double* qd, const double* u, double t_s, const FilterReport& filter);
   const Report& report() const noexcept;
-  void reset();  // forget the observed steps
+  void reset();  // forget the observed steps (and the constraints of earlier scenes)
 
  private:
   struct Impl;

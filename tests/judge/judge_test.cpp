@@ -247,6 +247,68 @@ TEST(Judge, SemanticPredicatesMatchClosedForms) {
   EXPECT_NEAR(j2.values()[std::size_t(ku)], 0.2, 1e-9);  // upright cup: tilt 0
 }
 
+// The ground truth changes during a run (an object moved, a grasp released): after set_scene the
+// steps are judged against the new scene exactly as a judge built on it judges them, and the
+// report carries on (a constraint of the same name continues its statistics).
+TEST(Judge, SetSceneJudgesTheNewGroundTruthAndTheReportGoesOn) {
+  const Peer peer;
+  const Eigen::VectorXd q = home(), qd = Eigen::VectorXd::Zero(12);
+  const Vec3 p = peer.tcp(q, 0).translation();
+  HeldCupScene apart(peer, q, p + Vec3(0.08 + 0.15, 0.0, -0.2)), over(peer, q, p + Vec3(0.15 - 0.07, 0.0, -0.2));
+  sem::MergedRules rules;
+  auto na = rule(sem::RuleType::kNotAbove, sem::SubjectKind::kHeldObject, 0);
+  na.rule.margin_m = 0.02;
+  rules.rules = {na};
+  const std::string rule_name = "C_sem not_above(ur5e.held_object, laptop)";
+  semsafe::judge::FilterReport f;
+  f.present = true;
+  Judge judge(cell_path(), apart.scene, rules, {}, {});
+  EXPECT_FALSE(judge.observe(q.data(), qd.data(), nullptr, 0.0, f));
+  EXPECT_NEAR(value(judge, rule_name), 0.05 - 0.02, 1e-9);
+  const std::size_t n_apart = judge.report().constraints.size();
+
+  // the laptop slid under the cup: the same values as a judge built on that scene
+  judge.set_scene(over.scene, rules);
+  EXPECT_TRUE(judge.observe(q.data(), qd.data(), nullptr, 0.002, f));  // the filter said h ≥ 0: silent
+  Judge fresh(cell_path(), over.scene, rules, {}, {});
+  fresh.evaluate(q.data(), qd.data(), nullptr, 0.002);
+  ASSERT_EQ(judge.report().constraints.size(), n_apart);  // the same constraints, by name
+  for (std::size_t k = 0; k < n_apart; ++k) {
+    ASSERT_EQ(judge.report().constraints[k].name, fresh.report().constraints[k].name);
+    EXPECT_EQ(judge.values()[k], fresh.values()[k]) << fresh.report().constraints[k].name;
+  }
+  EXPECT_NEAR(value(judge, rule_name), -(0.07 + 0.03) - 0.02, 1e-9);
+
+  // released: no held body, no rule; the old constraints keep their statistics, valued +∞
+  judge.set_scene(empty_scene(), {});
+  EXPECT_FALSE(judge.observe(q.data(), qd.data(), nullptr, 0.004, f));
+  const auto& r = judge.report();
+  EXPECT_EQ(r.steps, 3);
+  EXPECT_EQ(r.violating_steps[3], 1);
+  EXPECT_EQ(r.silent_steps[3], 1);
+  EXPECT_EQ(r.first_step[3], 1);
+  const auto& c = r.constraints[std::size_t(find(judge, rule_name))];
+  EXPECT_EQ(c.violating_steps, 1);
+  EXPECT_EQ(c.first_step, 1);
+  EXPECT_EQ(c.min_step, 1);
+  EXPECT_NEAR(c.min_value, -0.12, 1e-9);
+  EXPECT_EQ(value(judge, rule_name), std::numeric_limits<double>::infinity());
+  EXPECT_EQ(value(judge, "C_self ur5e/held cup ~ ur10e/upper_arm"), std::numeric_limits<double>::infinity());
+
+  // a rule naming an object the scene lacks is refused and the previous scene stays
+  EXPECT_THROW(judge.set_scene(empty_scene(), rules), semsafe::Error);
+  judge.evaluate(q.data(), qd.data(), nullptr, 0.006);
+  EXPECT_EQ(value(judge, rule_name), std::numeric_limits<double>::infinity());
+  sem::Scene bad = over.scene;
+  bad.grasps[0].object = 7;
+  EXPECT_THROW(judge.set_scene(bad, rules), semsafe::Error);
+  EXPECT_THROW(Judge(cell_path(), bad, rules, {}, {}), semsafe::Error);
+  // reset forgets what the current scene does not have
+  judge.reset();
+  EXPECT_EQ(find(judge, rule_name), -1);
+  EXPECT_LT(judge.report().constraints.size(), n_apart);
+}
+
 TEST(Judge, SpeedsAndMomentumAgreeWithFiniteDifferencesOfThePeer) {
   const Peer peer;
   const Eigen::VectorXd q = home();
