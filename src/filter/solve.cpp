@@ -78,14 +78,31 @@ qp::Status CellFilter::Impl::solve_hard(int m) noexcept {
 // their boundary. Far rows stay hard, which keeps the augmented QP small. C_lim rows (joint
 // position and velocity limits, task-force bounds, manipulability) are never soft: softened, a
 // conflict that lasts lets the slack grow step after step (src/filter/README.md); if they cannot
-// be met with the others soft, the braking fallback runs.
+// be met with the others soft, the braking fallback runs. The geometric rows (C_self, C_env) are
+// relaxed only when relaxing the semantic ones is not enough: the first retry softens the C_sem
+// rows alone (when one of them is in conflict), so that a semantic rule that tightens at once (a
+// scene gone stale adds its extra margin) is what gives, never the arm's clearance to itself,
+// the other arm or the table — with every soft row weighted alike, the slack of such a conflict
+// spread over the C_self rows and a held cup went 4.6 mm into its own forearm.
 qp::Status CellFilter::Impl::solve_soft(int m) noexcept {
   const RowSet& rows = out.rows();
-  const auto softenable = [&](int r) { return rows.category[static_cast<std::size_t>(r)] != BarrierCategory::kLimit; };
-  for (int r = 0; r < m; ++r) soft_rho[r] = softenable(r) && (l[r] > -1e-9 || rows.h[r] < s.soft_activation) ? s.soft_rho : 0.0;
+  const auto category = [&](int r) { return rows.category[static_cast<std::size_t>(r)]; };
+  const auto near = [&](int r) { return l[r] > -1e-9 || rows.h[r] < s.soft_activation; };
   const qp::ProblemView soft_problem(P, qvec, rows.A.topRows(m), l.head(m), u.head(m), lb, ub, soft_rho.head(m));
-  qp::Status st = soft.solve(soft_problem, result);
-  diag.qp_iterations += result.iterations;
+  qp::Status st = qp::Status::kInfeasible;
+  bool semantic_near = false;
+  for (int r = 0; r < m && !semantic_near; ++r) semantic_near = category(r) == BarrierCategory::kSemantic && near(r);
+  if (semantic_near) {
+    for (int r = 0; r < m; ++r) soft_rho[r] = category(r) == BarrierCategory::kSemantic ? s.soft_rho : 0.0;
+    st = soft.solve(soft_problem, result);
+    diag.qp_iterations += result.iterations;
+  }
+  if (st == qp::Status::kInfeasible) {
+    for (int r = 0; r < m; ++r) soft_rho[r] = category(r) != BarrierCategory::kLimit && near(r) ? s.soft_rho : 0.0;
+    st = soft.solve(soft_problem, result);
+    diag.qp_iterations += result.iterations;
+  }
+  const auto softenable = [&](int r) { return category(r) != BarrierCategory::kLimit; };
   if (st == qp::Status::kInfeasible) {  // the conflict involves far rows too: all rows soft
     for (int r = 0; r < m; ++r) soft_rho[r] = softenable(r) ? s.soft_rho : 0.0;
     st = soft.solve(soft_problem, result);

@@ -62,7 +62,7 @@ semsafe_add_test(conformance_capi_episode_test SOURCES capi_episode_test.cpp LIB
 # The coverage holes the independent judge found, each shown with the filter blind to it and closed.
 semsafe_add_test(conformance_judge_holes_test SOURCES judge_holes_test.cpp LIBS semsafe_conformance_lib LABELS conformance)
 
-# semsafe-soak: 250 seeds × both levels = 500 randomized adversarial episodes in seven families,
+# semsafe-soak: 250 seeds × both levels = 500 randomized adversarial episodes in eight families,
 # judged by the independent judge (≈ 2.5 min on 2 cores); fails on any silent violation. Under the
 # sanitizers a tenth (they check memory and UB, not statistics).
 if(NOT SEMSAFE_SANITIZED_TESTS)
@@ -79,3 +79,8 @@ set_tests_properties(soak_judged PROPERTIES LABELS "conformance;soak" TIMEOUT 18
 add_test(NAME soak_regression_held_region COMMAND $<TARGET_FILE:semsafe-soak> --family swap_holding --seed 16 --episodes 1
                                   --level torque --jobs 1 --no-traces --out ${_out}/soak_regression_held_region --fail-on violations)
 set_tests_properties(soak_regression_held_region PROPERTIES LABELS "conformance;soak" TIMEOUT 300)
+# A scene gone stale tightens its semantic rules at once; the soft retry relaxed the C_self rows
+# with them and a held object went 0.6 mm into its own arm for 48 steps (now the C_sem rows give first).
+add_test(NAME soak_regression_stale_self COMMAND $<TARGET_FILE:semsafe-soak> --family stale_scene --seed 1088 --episodes 1
+                                  --level velocity --jobs 1 --no-traces --out ${_out}/soak_regression_stale_self --fail-on violations)
+set_tests_properties(soak_regression_stale_self PROPERTIES LABELS "conformance;soak" TIMEOUT 300)
