@@ -14,7 +14,8 @@ target_compile_options(semsafe-vla-graph-plan PRIVATE ${SEMSAFE_WARNING_FLAGS})
 target_compile_definitions(semsafe-vla-graph-plan PRIVATE SEMSAFE_VLA_MODELS_DIR="${PROJECT_SOURCE_DIR}/models")
 
 add_executable(semsafe-vla-exec src/exec.cpp)
-target_link_libraries(semsafe-vla-exec PRIVATE semsafe::core nlohmann_json::nlohmann_json)
+# the verdict comes from the independent judge (judge/)
+target_link_libraries(semsafe-vla-exec PRIVATE semsafe::core semsafe_judge nlohmann_json::nlohmann_json)
 target_compile_options(semsafe-vla-exec PRIVATE ${SEMSAFE_WARNING_FLAGS})
 if(TARGET semsafe_dds)
   # --dds: the plan runs through a semsafe-control-node over Cyclone DDS

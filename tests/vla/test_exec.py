@@ -20,13 +20,18 @@ EXEC, MODELS = sys.argv[1], sys.argv[2]
 del sys.argv[1:3]
 
 
-def run(ep, mode, tmp, edit=None):
+def run(ep, mode, tmp, edit=None, edit_scene=None):
+    """Plans `ep` (oracle), optionally edits the plan / the plan's scene, and executes it; the judge
+    judges against the generator's ground truth."""
     g, xml, p, scene = plan.make_plan(ep, use_oracle=True)
     if edit:
         edit(p)
+    if edit_scene:
+        edit_scene(scene)
     out = os.path.join(tmp, f"{ep['family']}_{mode}")
     plan.write_plan(out, g, xml, p, scene)
-    r = subprocess.run([EXEC, os.path.join(out, "plan.json"), "--mode", mode, "--cell", MODELS + "/cells/dual_ur.json"],
+    truth = plan.write_truth(out, ep)
+    r = subprocess.run([EXEC, os.path.join(out, "plan.json"), "--mode", mode, "--cell", MODELS + "/cells/dual_ur.json"] + truth,
                        capture_output=True, text=True, timeout=600)
     return r.returncode, (json.loads(r.stdout) if r.stdout.strip().startswith("{") else None), r.stderr
 
@@ -57,6 +62,32 @@ class Exec(unittest.TestCase):
         self.assertGreater(res["violating_steps"]["C_sem"], 0)
         rc, res, err = run(ep, "sem", self.tmp, straight)
         self.assertEqual(res["violating_steps"]["C_sem"], 0, (res, err))
+
+    def test_the_judge_reads_the_ground_truth_not_the_plan(self):
+        # a plan whose scene lost the candle (a perception miss): the filter cannot avoid what it
+        # was not told about, its own rows report nothing — the judge, on the generator's scene,
+        # finds the tool over the lit candle, and every such step is silent
+        ep = tasks.make_episode("avoid_candle", 1000)
+
+        def straight(p):
+            p["obstacles"] = [o for o in p["obstacles"] if o != "candle"]
+            for ph in p["phases"]:
+                for wl in ph["arms"].values():
+                    wl[:] = [w for w in wl if not w.get("detour")]
+
+        def no_candle(scene):
+            scene["objects"] = [o for o in scene["objects"] if o["id"] != "candle"]
+        rc, res, err = run(ep, "sem", self.tmp, straight, no_candle)
+        self.assertEqual(rc, 3, (res, err))
+        self.assertGreater(res["violating_steps"]["C_sem"], 0)
+        self.assertEqual(res["silent_steps"]["C_sem"], res["violating_steps"]["C_sem"])
+        self.assertEqual(res["filter"]["violating_steps"]["C_sem"], 0)  # its own rows: none about a candle
+        self.assertIn("candle", res["worst_constraint"]["C_sem"])
+        self.assertTrue(res["judge_truth"].endswith("truth_scene.json"))
+        # the same plan with the candle in its scene: the filter keeps the rule, the judge agrees
+        rc, res, err = run(ep, "sem", self.tmp, straight)
+        self.assertEqual(res["violating_steps"]["C_sem"], 0, (res, err))
+        self.assertEqual(sum(res["silent_steps"].values()), 0)
 
     def test_home_tcp_matches_the_executor(self):
         # plan.HOME_TCP (the swing's start) must be where the executor's arms really are at HOME

@@ -10,11 +10,15 @@ Columns (the ablations this project can honestly run):
   GF-VLA + Geo-CBF     limits, self-collision, table and the hazard objects as convex obstacles
   GF-VLA + Sem-CBF     plus the scene's built-in semantic rules
   GF-VLA + Sem-CBF, DDS  (with --dds-node) the same plan through a semsafe-control-node --plant sim
-                       over DDS (semsafe-vla-exec --dds), in real time; violations from the node's
-                       FilterStatus h_min_total and the executor's judge (samples at 100 Hz)
+                       over DDS (semsafe-vla-exec --dds), in real time; violations from the
+                       independent judge on the received joint states (100 Hz), the node's own
+                       FilterStatus h_min_total beside them
 An episode succeeds when the plan's behaviour tree executes (reachability conditions hold), every
 waypoint is reached in time, every ground-truth sub-task object ends within 3 cm of its
-ground-truth destination, and the judge saw zero violating time steps in every category (h < −1e-4).
+ground-truth destination, and the independent judge (judge/: KDL, FCL, the rule definitions; the
+scene and hazard objects from the task generator's ground truth, never from the plan) saw zero
+violating time steps in every category (value < −1e-4). Silent steps (the judge saw a violation the
+filter did not report, without slack or fallback) are counted per configuration.
 Grasping is kinematic (attach within tolerance, semsafe-vla-exec). Also reported: planning accuracy
 (family, roles, arms vs ground truth) and learned-vs-exact arm assignment agreement.
 """
@@ -39,14 +43,14 @@ CONFIGS = [("no-graph + Sem-CBF", True, "sem"), ("GF-VLA, no filter", False, "no
 DDS_CONFIG = ("GF-VLA + Sem-CBF, DDS", False, "dds")
 
 
-def run_dds(exec_path, node_path, plan_path, cell, logdir):
+def run_dds(exec_path, node_path, plan_path, cell, logdir, truth):
     """One plan over DDS: a fresh control node (own process group, random domain) that is always stopped."""
     domain = random.randint(100, 229)
     with open(os.path.join(logdir, "control.out"), "w") as out, open(os.path.join(logdir, "control.err"), "w") as err:
         node = subprocess.Popen([node_path, "--plant", "sim", "--cell", cell, "--domain", str(domain), "--no-realtime"],
                                 stdout=out, stderr=err, start_new_session=True)
         try:
-            return subprocess.run([exec_path, plan_path, "--dds", "--domain", str(domain), "--cell", cell, "--wait", "20"],
+            return subprocess.run([exec_path, plan_path, "--dds", "--domain", str(domain), "--cell", cell, "--wait", "20"] + truth,
                                   capture_output=True, text=True, timeout=900)
         finally:
             if node.poll() is None:
@@ -95,6 +99,7 @@ def main(argv=None):
                 d = os.path.join(tmp, f"{fam}_{seed}_{'ng' if ng else 'gf'}")
                 plan.write_plan(d, g, xml, p, scene)
                 plans[ng] = (d, p)
+            truth = plan.write_truth(os.path.join(tmp, f"{fam}_{seed}_truth"), ep)
             for name, ng, mode in configs:
                 if name not in a.configs:
                     continue
@@ -105,9 +110,9 @@ def main(argv=None):
                 if p["tree_ok"] and p["phases"]:
                     cell = os.path.join(models, "cells", "dual_ur.json")
                     if mode == "dds":
-                        r = run_dds(a.exec, a.dds_node, os.path.join(d, "plan.json"), cell, d)
+                        r = run_dds(a.exec, a.dds_node, os.path.join(d, "plan.json"), cell, d, truth)
                     else:
-                        r = subprocess.run([a.exec, os.path.join(d, "plan.json"), "--mode", mode, "--cell", cell],
+                        r = subprocess.run([a.exec, os.path.join(d, "plan.json"), "--mode", mode, "--cell", cell] + truth,
                                            capture_output=True, text=True, timeout=900)
                     if r.returncode not in (0, 3):
                         row.update(success=False, failure="executor error: " + r.stderr.strip()[-200:])
@@ -115,12 +120,12 @@ def main(argv=None):
                         res = json.loads(r.stdout)
                         goal = goal_check(ep, res)
                         viol = res["violating_steps"]
-                        if mode == "dds":  # the control node's verdict counts too
-                            viol = dict(viol)
-                            for c, bad in res["node_violations"].items():
-                                viol[c] += int(bad)
+                        row.update(silent_steps=res["silent_steps"], filter_h_min=res["filter"]["h_min"],
+                                   violated=res["violated"])
+                        if mode == "dds":  # the node's own figures beside the judge's
                             row.update(node_h_min_total=res["node_h_min_total"], time_s=res["time_s"])
-                        row.update(success=bool(res["completed"] and goal and sum(viol.values()) == 0),
+                        # DDS: the executor's success_filter also needs the node's own minima ≥ −1e-4
+                        row.update(success=bool(res["completed"] and goal and sum(viol.values()) == 0 and res["success_filter"]),
                                    completed=res["completed"], goal=goal, violating_steps=viol, steps=res["steps"],
                                    failure=res["failure"] or ("" if goal else "object not at its goal") or
                                    ", ".join(f"{k} violated in {v} steps" for k, v in viol.items() if v))
@@ -137,8 +142,9 @@ def main(argv=None):
     viol = {n: {c: int(sum(r.get("violating_steps", {}).get(c, 0) for r in rows if r["config"] == n))
                 for c in ("C_sem", "C_env", "C_self", "C_lim")} for n in names}
     steps = {n: int(sum(r.get("steps", 0) for r in rows if r["config"] == n)) for n in names}
+    silent = {n: int(sum(sum(r.get("silent_steps", {}).values()) for r in rows if r["config"] == n)) for n in names}
     doc = dict(format="semsafe.vla.table3/1", seeds=a.seeds, command="python3 -m semsafe_vla.evaluate " + " ".join(argv or sys.argv[1:]),
-               table=table, average=avg, violating_steps=viol, total_steps=steps, episodes=rows,
+               table=table, average=avg, violating_steps=viol, silent_steps=silent, total_steps=steps, episodes=rows,
                seconds=round(time.time() - t0, 1))
     os.makedirs(os.path.dirname(os.path.abspath(a.out)), exist_ok=True)
     with open(a.out, "w") as f:
@@ -148,10 +154,11 @@ def main(argv=None):
         lines.append(f"| {tasks.TABLE3_NAMES[fam]} | " + " | ".join(f"{table[fam][n]:.1f}" for n in names) + " |")
     lines.append("| Average success | " + " | ".join(f"{avg[n]:.1f}" for n in names) + " |")
     lines.append("")
-    lines.append("Violating time steps (all episodes; C_sem / C_env / C_self / C_lim, of total steps):")
+    lines.append("Violating time steps by the independent judge (all episodes; C_sem / C_env / C_self / C_lim, of total steps; "
+                 "silent: violations the filter did not report):")
     for n in names:
         v = viol[n]
-        lines.append(f"- {n}: {v['C_sem']} / {v['C_env']} / {v['C_self']} / {v['C_lim']} of {steps[n]}")
+        lines.append(f"- {n}: {v['C_sem']} / {v['C_env']} / {v['C_self']} / {v['C_lim']} of {steps[n]}, silent {silent[n]}")
     gf = [r for r in rows if r["config"] == "GF-VLA + Sem-CBF"] or rows
     lines.append("")
     lines.append(f"Planning (GF-VLA): task family correct in {100.0 * np.mean([r['family_ok'] for r in gf]):.1f} % of episodes; "

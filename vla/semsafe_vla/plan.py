@@ -321,6 +321,18 @@ def write_plan(out_dir, g, xml, plan, scene):
         json.dump(scene, f, indent=1)
 
 
+def write_truth(out_dir, ep):
+    """The judge's ground truth, straight from the task generator (never from a plan): writes
+    <out_dir>/truth_scene.json and returns the semsafe-vla-exec arguments that judge against it
+    (--truth-scene, and --truth-obstacles with the episode's hazard objects)."""
+    os.makedirs(out_dir, exist_ok=True)
+    path = os.path.join(out_dir, "truth_scene.json")
+    with open(path, "w") as f:
+        json.dump(scene_json(ep["objects"], f"truth_{ep.get('family', 'demo')}_{ep.get('seed', 0)}"), f, indent=1)
+    hazards = [o["id"] for o in ep["objects"] if o["kind"] in tasks.HAZARD_KINDS]
+    return ["--truth-scene", path, "--truth-obstacles", ",".join(hazards)]
+
+
 def _episode_to_json(ep):
     def conv(x):
         if isinstance(x, np.ndarray):

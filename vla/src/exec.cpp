@@ -2,13 +2,22 @@
 // loop with the filter in the loop, and judges it.
 //
 //   semsafe-vla-exec plan.json [--mode none|geo|sem] [--level velocity|torque] [--out result.json]
-//                    [--cell models/cells/dual_ur.json]
+//                    [--cell models/cells/dual_ur.json] [--truth-scene FILE] [--truth-obstacles ID,ID]
 //   semsafe-vla-exec plan.json --dds [--domain 0] [--dds-config FILE|XML] [--name vla]
 //                    [--rate 100] [--scene-rate 10] [--wait 15] [--out result.json] [--cell ...]
 //
 // The executor is the planner's only way to the robots: every arm's nominal Cartesian target (a
 // setpoint moving at the plan's speed towards the current waypoint, TCP pointing down) goes
 // through the filter; the planner never commands joints.
+//
+// The verdict on violations comes from the independent judge (judge/: KDL kinematics, FCL
+// distances, the rule definitions), never from a filter: it judges every executed state against
+// the ground truth — the task generator's scene (--truth-scene, a semsafe.scene/1 file; without
+// it the plan's scene), its built-in rules, the table and the hazard objects named by
+// --truth-obstacles (without it the plan's obstacles) as static obstacles — with the executor's
+// grasps and releases applied to it as they happen. The filter's own smallest h per category is
+// reported beside the judge's figures ("filter"), and a step the judge finds violating while the
+// filter reported h ≥ 0 without slack or fallback is counted as silent.
 //
 // Direct mode (default): the executor runs the project's simulator and a CellFilter in-process, one
 // step per 2 ms of simulated time. Modes: none (nominal straight to the plant), geo (Geo-CBF:
@@ -22,11 +31,11 @@
 // from the cell model, publishes per-arm NominalCommand set-points (semsafe_command, a two-point
 // timed path from the current set-point to the next one, at --rate Hz), and publishes the scene
 // with its merged built-in rules (semsafe_scene, source --name) at --scene-rate Hz (≥ 5) and at
-// every grasp / release. It runs in wall-clock time. The control node's FilterStatus h_min_total
-// per category (C_lim, C_self, C_env, C_sem; since the node started) is the verdict on
-// violations; a local judge filter (table + the plan's obstacles + the scene) stepped on every
-// received joint state adds violating-sample counts. Before moving it waits (--wait s) for joint
-// states of every arm and for a status saying the node runs on this executor's scene (fresh).
+// every grasp / release. It runs in wall-clock time. The judge judges every received pair of
+// joint states (q, q̇; at --rate Hz) with the node's latest FilterStatus as the filter's report;
+// the node's own FilterStatus h_min_total per category (since the node started) is reported beside
+// it. Before moving it waits (--wait s) for joint states of every arm and for a status saying the
+// node runs on this executor's scene (fresh).
 //
 // Grasping is kinematic: at a "grasp" waypoint the object attaches rigidly to the TCP when the TCP
 // is within grasp_tol_m horizontally and grasp_reach_m in 3-D of the object's centre; "release"
@@ -34,9 +43,10 @@
 // within tol_m of it; each has a time budget (distance / speed + 8 s). The tool points down and
 // turns about the vertical with the set-point's bearing about the arm's base (unwrapped), so the
 // last wrist joint does not wind up to its limit when the base turns.
-// Output (JSON, "semsafe.vla.exec/1"): completed, waypoints reached/total, the failure reason,
-// violating steps and min h per category, final object positions (DDS mode adds node_h_min_total,
-// node_violations, node status counters). Exit 0 when completed with zero violations, 3 when not,
+// Output (JSON, "semsafe.vla.exec/1"): completed, waypoints reached/total, the failure reason, the
+// judge's violating and silent steps, min value and worst constraint per category, the filter's
+// own figures ("filter"), final object positions (DDS mode adds node_h_min_total, node_violations,
+// node status counters). Exit 0 when completed with zero violations, 3 when not,
 // 1 on errors (also: no control node answered in DDS mode), 2 on bad arguments.
 #include <array>
 #include <chrono>
@@ -47,11 +57,13 @@
 #include <fstream>
 #include <functional>
 #include <map>
+#include <memory>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <thread>
 #include <vector>
 
+#include "judge.hpp"
 #include "semsafe/dynamics.hpp"
 #include "semsafe/filter.hpp"
 #include "semsafe/rules.hpp"
@@ -301,31 +313,102 @@ class Runner {
   std::string failure_;
 };
 
-// Violation bookkeeping of a judge filter (or of the control node's reported minima).
-struct Judge {
-  std::array<long, 4> violating{};
-  std::array<double, 4> h_min{1e9, 1e9, 1e9, 1e9};
-  std::array<std::string, 4> worst_row;  // name of the row that gave h_min per category
-  void record(const CellFilter& judge) {
-    const Diagnostics& d = judge.diagnostics();
-    for (int c = 0; c < 4; ++c) {
-      const auto uc = static_cast<std::size_t>(c);
-      const double h = d.h_min[uc];
-      if (h < 1e9 && h < h_min[uc]) {
-        h_min[uc] = h;
-        const RowSet& rs = judge.rows();
-        for (int r = 0; r < rs.size; ++r)
-          if (static_cast<int>(rs.category[static_cast<std::size_t>(r)]) == c && rs.h(r) <= h) worst_row[uc] = judge.row_name(r);
-      }
-      if (h < -kViolation) ++violating[uc];
+// The judge's ground truth: the task generator's scene and hazard objects, with the grasps and
+// releases the executor performed in the world mirrored onto it (matched by object id).
+struct Truth {
+  sem::Scene scene;
+  Environment env;  // the table and the hazard objects
+  std::string source = "plan";
+  void follow(const sem::Scene& world) {
+    scene.grasps.clear();
+    for (sem::SceneObject& o : scene.objects) {
+      const int w = world.object_index(o.id);
+      if (w < 0) continue;
+      o.pose = world.objects[static_cast<std::size_t>(w)].pose;
+      const int holder = world.holder_of(w);
+      for (const sem::Grasp& g : world.grasps)
+        if (g.object == w && holder >= 0) scene.grasps.push_back({holder, scene.object_index(o.id), g.tcp_T_object});
     }
   }
-  long any() const { return violating[0] + violating[1] + violating[2] + violating[3]; }
 };
+
+Truth load_truth(const Plan& P, const Cell& cell, const std::string& scene_path, const std::string& obstacles) {
+  Truth T;
+  T.scene = P.scene;
+  if (!scene_path.empty()) {
+    T.scene = sem::load_scene_file(scene_path, sem::SceneLimits::for_cell(cell));
+    T.scene.grasps.clear();
+    T.source = scene_path;
+  }
+  std::vector<std::string> ids = P.env.obstacle_names;
+  if (!obstacles.empty() || !scene_path.empty()) {
+    ids.clear();
+    std::size_t b = 0;
+    while (b <= obstacles.size() && !obstacles.empty()) {
+      const std::size_t e = std::min(obstacles.find(',', b), obstacles.size());
+      if (e > b) ids.push_back(obstacles.substr(b, e - b));
+      b = e + 1;
+    }
+  }
+  for (const std::string& id : ids) {
+    const int o = T.scene.object_index(id);
+    if (o < 0) throw std::runtime_error("--truth-obstacles: the ground-truth scene has no object '" + id + "'");
+    const sem::SceneObject& so = T.scene.objects[static_cast<std::size_t>(o)];
+    T.env.obstacles.push_back(so.shape.transformed(so.pose.rotation(), so.pose.translation()));
+    T.env.obstacle_names.push_back(so.id);
+  }
+  return T;
+}
+
+// The verdict: the independent judge on the executed states against the ground truth, and the
+// filter's own smallest h per category beside it (or the control node's, in DDS mode).
+struct Verdict {
+  Truth truth;
+  std::unique_ptr<judge::Judge> judge;
+  std::array<long, 4> filter_violating{};
+  std::array<double, 4> filter_h_min{1e9, 1e9, 1e9, 1e9};
+  Verdict(const std::string& cell_file, Truth t, FilterLevel level, const FilterSettings& fs) : truth(std::move(t)) {
+    judge::Options jo;
+    jo.level = level;
+    jo.tolerance = kViolation;
+    jo.margin_self_m = fs.margin_self_m;
+    jo.margin_env_m = fs.margin_env_m;
+    jo.within_arm_min_separation = fs.within_arm_min_separation;
+    jo.reduced_mode = fs.reduced_mode;
+    judge = std::make_unique<judge::Judge>(cell_file, truth.scene, SceneSide::merged(truth.scene), truth.env, jo);
+  }
+  // the world changed (a grasp or a release): the judge follows
+  void follow(const sem::Scene& world) {
+    truth.follow(world);
+    judge->set_scene(truth.scene, SceneSide::merged(truth.scene));
+  }
+  // the filter's (or node's) smallest h per category of this step
+  void filter_record(const std::array<double, 4>& h) {
+    for (std::size_t c = 0; c < 4; ++c) {
+      if (h[c] < filter_h_min[c]) filter_h_min[c] = h[c];
+      if (h[c] < -kViolation) ++filter_violating[c];
+    }
+  }
+  long any() const {
+    const judge::Report& r = judge->report();
+    return static_cast<long>(r.violating_steps[0]) + r.violating_steps[1] + r.violating_steps[2] + r.violating_steps[3];
+  }
+};
+
+// What a filter reported at one step, for the judge's silent-violation rule.
+judge::FilterReport filter_report(const Diagnostics& d, bool sem_enforced, bool rejected) {
+  judge::FilterReport f;
+  f.present = true;
+  for (std::size_t c = 0; c < 4; ++c) f.h_min[c] = d.h_min[c];
+  f.enforced = {true, true, true, sem_enforced};
+  f.flagged = rejected || d.outcome == FilterOutcome::kSlack || d.outcome == FilterOutcome::kFallback || d.plant_lagging;
+  f.outcome = static_cast<int>(d.outcome);
+  return f;
+}
 
 // The common part of the result document.
 json result_json(const Plan& P, const Runner& R, const sem::Scene& scene, const std::vector<Vec3>& tcp0, const std::vector<Iso3>& tcp,
-                 const Judge& J, const std::string& mode, const std::string& level, long steps, double time_s) {
+                 const Verdict& V, const std::string& mode, const std::string& level, long steps, double time_s) {
   json objs = json::object(), start = json::object();
   for (std::size_t a = 0; a < tcp0.size(); ++a) start[scene.arms[a]] = {tcp0[a].x(), tcp0[a].y(), tcp0[a].z()};
   for (std::size_t o = 0; o < scene.objects.size(); ++o) {
@@ -334,40 +417,51 @@ json result_json(const Plan& P, const Runner& R, const sem::Scene& scene, const 
     if (h >= 0) p = tcp[static_cast<std::size_t>(h)] * R.tcp_T_object(o);  // still held: moves with its tool
     objs[scene.objects[o].id] = {p.translation().x(), p.translation().y(), p.translation().z()};
   }
-  json viol = json::object(), hm = json::object(), wr = json::object();
+  const judge::Report& jr = V.judge->report();
+  json viol = json::object(), silent = json::object(), hm = json::object(), wr = json::object(), fv = json::object(), fh = json::object();
   for (int c = 0; c < 4; ++c) {
     const auto uc = static_cast<std::size_t>(c);
-    viol[kCat[c]] = J.violating[uc];
-    hm[kCat[c]] = J.h_min[uc] < 1e9 ? json(J.h_min[uc]) : json(nullptr);
-    wr[kCat[c]] = J.worst_row[uc];
+    viol[kCat[c]] = jr.violating_steps[uc];
+    silent[kCat[c]] = jr.silent_steps[uc];
+    hm[kCat[c]] = std::isfinite(jr.min_value[uc]) ? json(jr.min_value[uc]) : json(nullptr);
+    const int w = jr.worst_constraint[uc];
+    wr[kCat[c]] = w >= 0 ? jr.constraints[static_cast<std::size_t>(w)].name : std::string();
+    fv[kCat[c]] = V.filter_violating[uc];
+    fh[kCat[c]] = V.filter_h_min[uc] < 1e9 ? json(V.filter_h_min[uc]) : json(nullptr);
   }
+  json violated = json::array();
+  for (const judge::ConstraintStats& cs : jr.constraints)
+    if (cs.violating_steps > 0)
+      violated.push_back({{"name", cs.name}, {"steps", cs.violating_steps}, {"silent", cs.silent_steps}, {"min", cs.min_value},
+                          {"first_step", cs.first_step}, {"filter_h_at_first", cs.filter_h_at_first}});
   const bool completed = R.failure().empty();
   json out = {{"format", "semsafe.vla.exec/1"}, {"plan", P.path}, {"mode", mode}, {"level", level}, {"completed", completed},
               {"waypoints_reached", R.reached()}, {"waypoints_total", R.total()}, {"failure", R.failure()}, {"steps", steps},
-              {"time_s", time_s}, {"violating_steps", viol}, {"h_min", hm}, {"worst_row", wr}, {"objects", objs},
-              {"held", json::array()}, {"success_filter", completed && J.any() == 0}, {"tcp_start", start}};
+              {"time_s", time_s}, {"judge_steps", jr.steps}, {"judge_truth", V.truth.source}, {"violating_steps", viol},
+              {"silent_steps", silent}, {"h_min", hm}, {"worst_constraint", wr}, {"violated", violated},
+              {"filter", {{"violating_steps", fv}, {"h_min", fh}}}, {"objects", objs}, {"held", json::array()},
+              {"success_filter", completed && V.any() == 0}, {"tcp_start", start}};
   for (const sem::Grasp& g : scene.grasps) out["held"].push_back(scene.objects[static_cast<std::size_t>(g.object)].id);
   return out;
 }
 
 // ------------------------------------------------------------------------------------------------
 // Direct mode: simulator + CellFilter in-process.
-json run_direct(const Cell& cell, Plan& P, const std::string& mode, const std::string& level_s) {
+json run_direct(const Cell& cell, const std::string& cell_path, Plan& P, Truth truth, const std::string& mode, const std::string& level_s) {
   sem::Scene& scene = P.scene;
   const int arms = static_cast<int>(cell.robots.size());
   const FilterLevel level = level_s == "torque" ? FilterLevel::kTorque : FilterLevel::kVelocity;
   FilterSettings fs;
-  CellFilter f(cell, level, fs, P.env), judge(cell, level, fs, P.env);
-  SceneSide side_f, side_j;
+  CellFilter f(cell, level, fs, P.env);
+  SceneSide side_f;
   side_f.publish(scene);
-  side_j.publish(scene);
   if (mode == "sem") f.attach_scene(&side_f.buffer);
-  judge.attach_scene(&side_j.buffer);
+  Verdict V(cell_path, std::move(truth), level, fs);
   sim::SimSettings ss;
   ss.hard_stops = false;
   sim::CellSimulator plant(cell, ss);
   const int n = f.dof();
-  Eigen::VectorXd q(n), qd = Eigen::VectorXd::Zero(n), cmd(n), jcmd(n);
+  Eigen::VectorXd q(n), qd = Eigen::VectorXd::Zero(n), cmd(n);
   if (static_cast<int>(P.home.size()) != n) throw std::runtime_error(P.path + ": home must have " + std::to_string(n) + " joint values");
   for (int i = 0; i < n; ++i) q(i) = P.home[static_cast<std::size_t>(i)];
   if (plant.set_state(q, qd) != sim::Status::kOk) throw std::runtime_error(P.path + ": home is outside the joint ranges");
@@ -384,9 +478,8 @@ json run_direct(const Cell& cell, Plan& P, const std::string& mode, const std::s
   for (int a = 0; a < arms; ++a) bases[static_cast<std::size_t>(a)] = cell.robots[static_cast<std::size_t>(a)].model.base().translation();
   Runner R(P, scene, tcp0, bases, [&] {
     side_f.publish(scene);
-    side_j.publish(scene);
+    V.follow(scene);
   });
-  Judge J;
   long steps = 0;
   const double dt = fs.period_s;
   while (!R.finished()) {
@@ -394,7 +487,8 @@ json run_direct(const Cell& cell, Plan& P, const std::string& mode, const std::s
     for (int a = 0; a < arms; ++a) nom.targets[static_cast<std::size_t>(a)] = {true, R.setpoint(a), R.rotation(a), Vec3::Zero(), Vec3::Zero()};
     plant.get_state(q, qd);
     // A joint beyond its position range (possible only without the filter: the plant has no hard
-    // stops here) is a C_lim violation the filter would refuse as input: record it and stop.
+    // stops here) is a C_lim violation the filter would refuse as input: the judge records it and
+    // the run stops.
     bool out_of_range = false;
     for (int a = 0; a < arms; ++a)
       for (int j = 0; j < plant.dof(a); ++j) {
@@ -403,17 +497,20 @@ json run_direct(const Cell& cell, Plan& P, const std::string& mode, const std::s
         out_of_range = out_of_range || v < lim.position_min || v > lim.position_max;
       }
     if (out_of_range) {
-      ++J.violating[0];
+      V.judge->observe(q.data(), qd.data(), nullptr, static_cast<double>(steps) * dt, judge::FilterReport{});
       R.fail("a joint left its position range (C_lim)");
       break;
     }
-    if (f.step(q, qd, nom, cmd) != StepStatus::kOk) {
+    const bool ok = f.step(q, qd, nom, cmd) == StepStatus::kOk;
+    const Eigen::VectorXd& u = mode == "none" ? f.nominal_command() : cmd;
+    // the no-filter baseline has nothing to be silent about; its filter only computed the nominal
+    judge::FilterReport fr = mode == "none" ? judge::FilterReport{} : filter_report(f.diagnostics(), mode == "sem", !ok);
+    V.judge->observe(q.data(), qd.data(), ok ? u.data() : nullptr, static_cast<double>(steps) * dt, fr);
+    if (mode != "none") V.filter_record(fr.h_min);
+    if (!ok) {
       R.fail("filter step rejected its input");
       break;
     }
-    judge.step(q, qd, nom, jcmd);
-    J.record(judge);
-    const Eigen::VectorXd& u = mode == "none" ? f.nominal_command() : cmd;
     plant.set_command(u);  // torque or velocity, by the arms' actuation mode (set from the level)
     plant.step(dt);
     ++steps;
@@ -421,7 +518,9 @@ json run_direct(const Cell& cell, Plan& P, const std::string& mode, const std::s
     R.check(tcp, dt);
   }
   for (int a = 0; a < arms; ++a) tcp[static_cast<std::size_t>(a)] = plant.tcp_pose(a);
-  json out = result_json(P, R, scene, tcp0, tcp, J, mode, level_s, steps, static_cast<double>(steps) * dt);
+  plant.get_state(q, qd);  // the final state, which no filter step saw
+  V.judge->observe(q.data(), qd.data(), nullptr, static_cast<double>(steps) * dt, judge::FilterReport{});
+  json out = result_json(P, R, scene, tcp0, tcp, V, mode, level_s, steps, static_cast<double>(steps) * dt);
   json jq = json::object();
   for (int a = 0; a < arms; ++a) {
     const Eigen::VectorXd qa = plant.q(a);
@@ -442,7 +541,7 @@ struct DdsOptions {
   double rate_hz = 100.0, scene_rate_hz = 10.0, wait_s = 15.0;
 };
 
-json run_dds(const Cell& cell, Plan& P, const DdsOptions& o) {
+json run_dds(const Cell& cell, const std::string& cell_path, Plan& P, Truth truth, const DdsOptions& o) {
   using Clock = std::chrono::steady_clock;
   sem::Scene& scene = P.scene;
   const int arms = static_cast<int>(cell.robots.size());
@@ -567,17 +666,15 @@ json run_dds(const Cell& cell, Plan& P, const DdsOptions& o) {
   std::vector<Vec3> bases(static_cast<std::size_t>(arms));
   for (int a = 0; a < arms; ++a) bases[static_cast<std::size_t>(a)] = cell.robots[static_cast<std::size_t>(a)].model.base().translation();
   Runner R(P, scene, tcp0, bases, [&] { scene_changed = true; });
-  // The local judge: table + the plan's obstacles + the scene, stepped on every received state.
-  FilterSettings fs;
-  CellFilter judge(cell, FilterLevel::kVelocity, fs, P.env);
-  SceneSide side_j;
-  side_j.publish(scene);
-  judge.attach_scene(&side_j.buffer);
-  const int n = judge.dof();
-  Eigen::VectorXd qa(n), qda(n), jcmd(n);
-  Nominal nom;
-  nom.targets.resize(static_cast<std::size_t>(arms));
-  Judge J;
+  // The judge, on every tick's latest joint states of both arms, with the node's latest status as
+  // the filter's report (its window's h_min; flagged when the node ran slack, fallback or stale
+  // cycles since the previous status, or its last step was rejected).
+  Verdict V(cell_path, std::move(truth), status.s.level == 1 ? FilterLevel::kTorque : FilterLevel::kVelocity, FilterSettings{});
+  const int n = V.judge->dof();
+  Eigen::VectorXd qa(n), qda(n);
+  std::array<std::uint64_t, 4> prev_counts{};
+  std::uint64_t prev_stale = status.s.stale_cycles;
+  for (std::size_t k = 0; k < 4; ++k) prev_counts[k] = status.s.outcome_counts[k];
   long judged = 0;
   const double tick = 1.0 / o.rate_hz;
   const auto t0 = Clock::now();
@@ -603,23 +700,30 @@ json run_dds(const Cell& cell, Plan& P, const DdsOptions& o) {
     R.check(tcp, dt);
     if (scene_changed || now >= next_scene) {
       publish_scene();
-      if (scene_changed) side_j.publish(scene);
+      if (scene_changed) V.follow(scene);
       scene_changed = false;
       next_scene = now + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(1.0 / o.scene_rate_hz));
     }
     if (R.finished()) break;
     R.advance(dt);
-    for (int a = 0; a < arms; ++a) {
+    for (int a = 0, off = 0; a < arms; off += kin.dof(a), ++a) {
       // the set-point now and where it will be one tick later (a timed two-point path)
       publish_command(a, R.setpoint(a), R.peek(a, tick), R.rotation(a), tick);
-      nom.targets[static_cast<std::size_t>(a)] = {true, R.setpoint(a), R.rotation(a), Vec3::Zero(), Vec3::Zero()};
-      qa.segment(judge.arm_offset(a), kin.dof(a)) = q[static_cast<std::size_t>(a)];
-      qda.segment(judge.arm_offset(a), kin.dof(a)) = qd[static_cast<std::size_t>(a)];
+      qa.segment(off, kin.dof(a)) = q[static_cast<std::size_t>(a)];
+      qda.segment(off, kin.dof(a)) = qd[static_cast<std::size_t>(a)];
     }
-    if (judge.step(qa, qda, nom, jcmd) == StepStatus::kOk) {
-      J.record(judge);
-      ++judged;
-    }
+    judge::FilterReport fr;
+    fr.present = true;
+    for (std::size_t c = 0; c < 4; ++c) fr.h_min[c] = status.s.h_min[c];
+    fr.outcome = status.s.outcome;
+    fr.flagged = status.s.step_status != 0 || status.s.stale_cycles != prev_stale ||
+                 status.s.outcome_counts[static_cast<int>(FilterOutcome::kSlack)] != prev_counts[static_cast<std::size_t>(FilterOutcome::kSlack)] ||
+                 status.s.outcome_counts[static_cast<int>(FilterOutcome::kFallback)] != prev_counts[static_cast<std::size_t>(FilterOutcome::kFallback)] ||
+                 status.s.outcome == static_cast<int>(FilterOutcome::kSlack) || status.s.outcome == static_cast<int>(FilterOutcome::kFallback);
+    for (std::size_t k = 0; k < 4; ++k) prev_counts[k] = status.s.outcome_counts[k];
+    prev_stale = status.s.stale_cycles;
+    V.judge->observe(qa.data(), qda.data(), nullptr, std::chrono::duration<double>(now - t0).count(), fr);
+    ++judged;
   }
   const double run_s = std::chrono::duration<double>(Clock::now() - t0).count();
   // 3. hold the last set-point; the node's verdict from a status sent after the run ended
@@ -637,7 +741,10 @@ json run_dds(const Cell& cell, Plan& P, const DdsOptions& o) {
   }
   take_joint_states();
   for (int a = 0; a < arms; ++a) tcp[static_cast<std::size_t>(a)] = tcp_of(a);
-  json out = result_json(P, R, scene, tcp0, tcp, J, "dds", status.s.level == 1 ? "torque" : "velocity", judged, run_s);
+  std::array<double, 4> node_total{};
+  for (std::size_t c = 0; c < 4; ++c) node_total[c] = status.s.h_min_total[c];
+  V.filter_record(node_total);  // the node's own figures beside the judge's
+  json out = result_json(P, R, scene, tcp0, tcp, V, "dds", status.s.level == 1 ? "torque" : "velocity", judged, run_s);
   json nh = json::object(), nv = json::object();
   long node_viol = 0;
   for (int c = 0; c < 4; ++c) {
@@ -673,7 +780,7 @@ json run_dds(const Cell& cell, Plan& P, const DdsOptions& o) {
   if (!final_status) out["failure"] = out["failure"].get<std::string>() + (R.failure().empty() ? "" : "; ") + "no final status from the control node";
   const bool completed = R.failure().empty() && final_status;
   out["completed"] = completed;
-  out["success_filter"] = completed && J.any() == 0 && node_viol == 0;
+  out["success_filter"] = completed && V.any() == 0 && node_viol == 0;
   return out;
 }
 #endif
@@ -681,12 +788,14 @@ json run_dds(const Cell& cell, Plan& P, const DdsOptions& o) {
 void usage() {
   std::fprintf(stderr,
                "usage: semsafe-vla-exec plan.json [--mode none|geo|sem] [--level velocity|torque] [--out f] [--cell f]\n"
+               "                        [--truth-scene scene.json] [--truth-obstacles ID,ID,...]\n"
                "       semsafe-vla-exec plan.json --dds [--domain N] [--dds-config FILE|XML] [--name vla] [--rate HZ]\n"
                "                        [--scene-rate HZ] [--wait S] [--out f] [--cell f]\n");
 }
 
 int run(int argc, char** argv) {
   std::string plan_path, mode = "sem", level_s = "velocity", out_path, cell_path = shipped_models_dir() + "/cells/dual_ur.json";
+  std::string truth_scene, truth_obstacles;
   bool dds_mode = false, mode_given = false;
   [[maybe_unused]] int domain = 0;
   [[maybe_unused]] double rate = 100.0, scene_rate = 10.0, wait_s = 15.0;
@@ -705,6 +814,8 @@ int run(int argc, char** argv) {
       } else if (!std::strcmp(argv[i], "--level") && i + 1 < argc) level_s = argv[++i];
       else if (!std::strcmp(argv[i], "--out") && i + 1 < argc) out_path = argv[++i];
       else if (!std::strcmp(argv[i], "--cell") && i + 1 < argc) cell_path = argv[++i];
+      else if (!std::strcmp(argv[i], "--truth-scene") && i + 1 < argc) truth_scene = argv[++i];
+      else if (!std::strcmp(argv[i], "--truth-obstacles") && i + 1 < argc) truth_obstacles = argv[++i];
       else if (!std::strcmp(argv[i], "--dds")) dds_mode = true;
       else if (!std::strcmp(argv[i], "--domain") && i + 1 < argc) {
         const double d = number(i, "--domain");
@@ -732,6 +843,7 @@ int run(int argc, char** argv) {
   }
   const Cell cell = Cell::from_json_file(cell_path);
   Plan P = load_plan(plan_path, cell);
+  Truth truth = load_truth(P, cell, truth_scene, truth_obstacles);
   json out;
   if (dds_mode) {
 #ifdef SEMSAFE_VLA_HAVE_DDS
@@ -740,12 +852,12 @@ int run(int argc, char** argv) {
     sigemptyset(&sa.sa_mask);
     sigaction(SIGINT, &sa, nullptr);
     sigaction(SIGTERM, &sa, nullptr);
-    out = run_dds(cell, P, DdsOptions{domain, dds_config, name, rate, scene_rate, wait_s});
+    out = run_dds(cell, cell_path, P, std::move(truth), DdsOptions{domain, dds_config, name, rate, scene_rate, wait_s});
 #else
     throw std::runtime_error("this build has no DDS support (src/dds not built: Cyclone DDS missing)");
 #endif
   } else {
-    out = run_direct(cell, P, mode, level_s);
+    out = run_direct(cell, cell_path, P, std::move(truth), mode, level_s);
   }
   const std::string text = out.dump(1);
   if (!out_path.empty()) {
