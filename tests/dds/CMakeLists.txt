@@ -11,7 +11,7 @@ set_tests_properties(dds_types_test PROPERTIES TIMEOUT 60)
 semsafe_add_test(dds_control_test SOURCES dds_control_test.cpp LIBS semsafe_dds LABELS dds)
 set_tests_properties(dds_control_test PROPERTIES TIMEOUT 60)
 
-semsafe_add_test(dds_nodes_test SOURCES dds_nodes_test.cpp LIBS semsafe_dds nlohmann_json::nlohmann_json LABELS dds)
+semsafe_add_test(dds_nodes_test SOURCES dds_nodes_test.cpp LIBS semsafe_dds semsafe_judge nlohmann_json::nlohmann_json LABELS dds)
 target_compile_definitions(dds_nodes_test PRIVATE
   SEMSAFE_SEMANTIC_NODE="$<TARGET_FILE:semsafe-semantic-node>"
   SEMSAFE_CONTROL_NODE="$<TARGET_FILE:semsafe-control-node>"
@@ -21,7 +21,7 @@ set_tests_properties(dds_nodes_test PROPERTIES TIMEOUT 120)
 
 # End to end over RTDE: needs src/rtde (semsafe-ursim, the RTDE plant).
 if(TARGET semsafe-ursim)
-  semsafe_add_test(dds_e2e_test SOURCES dds_e2e_test.cpp LIBS semsafe_dds nlohmann_json::nlohmann_json LABELS dds)
+  semsafe_add_test(dds_e2e_test SOURCES dds_e2e_test.cpp LIBS semsafe_dds semsafe_judge nlohmann_json::nlohmann_json LABELS dds)
   target_compile_definitions(dds_e2e_test PRIVATE
     SEMSAFE_SEMANTIC_NODE="$<TARGET_FILE:semsafe-semantic-node>"
     SEMSAFE_CONTROL_NODE="$<TARGET_FILE:semsafe-control-node>"
@@ -33,7 +33,7 @@ endif()
 
 # The two nodes in two network namespaces (veth pair, a Cyclone config per side); skipped with
 # the reason when ip netns is not permitted.
-semsafe_add_test(dds_netns_test SOURCES dds_netns_test.cpp LIBS semsafe_dds nlohmann_json::nlohmann_json LABELS dds)
+semsafe_add_test(dds_netns_test SOURCES dds_netns_test.cpp LIBS semsafe_dds semsafe_judge nlohmann_json::nlohmann_json LABELS dds)
 target_compile_definitions(dds_netns_test PRIVATE
   SEMSAFE_SEMANTIC_NODE="$<TARGET_FILE:semsafe-semantic-node>"
   SEMSAFE_CONTROL_NODE="$<TARGET_FILE:semsafe-control-node>"
@@ -44,7 +44,7 @@ set_tests_properties(dds_netns_test PROPERTIES TIMEOUT 60)
 # The semantic node watching live scene files, and the chain perception → semantic → control
 # node (needs perception/ for semsafe-perceive).
 if(TARGET semsafe-perceive)
-  semsafe_add_test(dds_watch_test SOURCES dds_watch_test.cpp LIBS semsafe_dds nlohmann_json::nlohmann_json LABELS dds)
+  semsafe_add_test(dds_watch_test SOURCES dds_watch_test.cpp LIBS semsafe_dds semsafe_judge nlohmann_json::nlohmann_json LABELS dds)
   target_compile_definitions(dds_watch_test PRIVATE
     SEMSAFE_SEMANTIC_NODE="$<TARGET_FILE:semsafe-semantic-node>"
     SEMSAFE_CONTROL_NODE="$<TARGET_FILE:semsafe-control-node>"

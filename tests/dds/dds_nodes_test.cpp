@@ -1,7 +1,7 @@
 // Two processes on loopback with the shipped Cyclone config: semsafe-semantic-node publishes the
 // Table 4 {laptop, electronics} scene and the UR5e's nominal target (right above the laptop);
 // semsafe-control-node (in-process simulated arms) runs the filter at 500 Hz. The test observes
-// the status and joint states over DDS, judges C_sem independently, and exercises the faults of
+// the status and joint states over DDS, judges every category independently, and exercises the faults of
 // the DDS side: a malformed scene and command sample (rejected, counted, loop unaffected), the
 // semantic node killed (conservative mode) and restarted (recovery).
 #include <gtest/gtest.h>
@@ -87,7 +87,9 @@ TEST(DdsNodes, SemanticToControlOnLoopbackWithFaults) {
   // zero Sem-CBF violations: by the node's filter on fresh-scene cycles and by the independent judge
   EXPECT_EQ(s["sem_violation_cycles"].get<int>(), 0);
   SEMSAFE_EXPECT_PACED(EXPECT_GT(obs.judged(), 200u));
-  EXPECT_EQ(obs.violations(), 0u);
+  EXPECT_EQ(obs.violations(), 0u) << obs.verdict();
+  EXPECT_EQ(obs.violations_all(), 0u) << obs.verdict();  // every category, by the judge
+  EXPECT_EQ(obs.silent(), 0u) << obs.verdict();
   SEMSAFE_EXPECT_PACED(EXPECT_LT(obs.h_sem_min(), 0.01));  // the rule was binding: the cup came within 1 cm of the prism
   SEMSAFE_EXPECT_PACED(EXPECT_LT(s["h_sem_min_fresh"].get<double>(), 0.01));
   // and the task ran: the UR5e carried the cup from its start towards the target above the laptop

@@ -1,18 +1,21 @@
 #pragma once
 // Shared by the multi-process tests: an observer on the test's DDS domain that follows the
-// control node's FilterStatus, judges every received JointState pair with an independent filter
-// instance (C_sem of the scene's rules at their own margins, scene never stale), and can inject
-// malformed scene / command samples.
+// control node's FilterStatus, judges every received JointState pair (both arms of one control
+// cycle) with the independent judge (judge/: KDL, FCL, the rule definitions; the scene file as the
+// ground truth) with the node's latest status as the filter's report, and can inject malformed
+// scene / command samples.
 #include <gtest/gtest.h>
 
 #include <chrono>
 #include <cmath>
 #include <functional>
 #include <limits>
+#include <memory>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <thread>
 
+#include "judge.hpp"
 #include "process.hpp"
 #include "semsafe/dds/convert.hpp"
 #include "semsafe/dds/transport.hpp"
@@ -42,9 +45,7 @@ struct StatusView {
 class Observer {
  public:
   Observer(int domain, const std::string& scene_file)
-      : participant_(domain, dds::default_loopback_config()),
-        judge_buffer_(semantics::SceneCapacity{}, 1e9),
-        judge_(dds_cell(), FilterLevel::kVelocity, FilterSettings{}, Environment{}) {
+      : participant_(domain, dds::default_loopback_config()) {
     status_reader_ = participant_.create_reader(dds::Topic::kStatus);
     joint_reader_ = participant_.create_reader(dds::Topic::kJointState);
     scene_writer_ = participant_.create_writer(dds::Topic::kScene);
@@ -52,11 +53,15 @@ class Observer {
     scene_ = semantics::load_scene_file(model_path(scene_file), semantics::SceneLimits::for_cell(dds_cell()));
     std::vector<semantics::SourcedRules> src{{semantics::RuleSource::kBuiltIn, "builtin", semantics::builtin_rules(scene_)}};
     rules_ = semantics::merge_rules(src, scene_);
-    judge_buffer_.publish(scene_, rules_);
-    judge_.attach_scene(&judge_buffer_);
-    q_ = Eigen::VectorXd::Zero(judge_.dof());
-    qd_ = Eigen::VectorXd::Zero(judge_.dof());
-    cmd_ = Eigen::VectorXd::Zero(judge_.dof());
+    const FilterSettings fs;  // the control node's defaults
+    judge::Options jo;
+    jo.level = FilterLevel::kVelocity;
+    jo.margin_self_m = fs.margin_self_m;
+    jo.margin_env_m = fs.margin_env_m;
+    jo.within_arm_min_separation = fs.within_arm_min_separation;
+    judge_ = std::make_unique<judge::Judge>(model_path("cells/dual_ur.json"), scene_, rules_, Environment{}, jo);
+    q_ = Eigen::VectorXd::Zero(judge_->dof());
+    qd_ = Eigen::VectorXd::Zero(judge_->dof());
     have_.assign(2, 0);
   }
 
@@ -76,6 +81,16 @@ class Observer {
       s.stale = m.scene_stale;
       s.period_mean_us = m.period_mean_us;
       s.safe_stops = m.safe_stops;
+      for (std::size_t c = 0; c < 4; ++c) report_.h_min[c] = m.h_min[c];
+      report_.present = true;
+      report_.outcome = m.outcome;
+      // flagged: a rejected step, a slack or fallback cycle or a stale cycle since the last status
+      report_.flagged = m.step_status != 0 || m.scene_stale || m.stale_cycles != last_stale_ ||
+                        m.outcome_counts[static_cast<int>(FilterOutcome::kSlack)] != last_slack_ ||
+                        m.outcome_counts[static_cast<int>(FilterOutcome::kFallback)] != last_fallback_;
+      last_stale_ = m.stale_cycles;
+      last_slack_ = m.outcome_counts[static_cast<int>(FilterOutcome::kSlack)];
+      last_fallback_ = m.outcome_counts[static_cast<int>(FilterOutcome::kFallback)];
       s.connected.assign(m.arm_connected._buffer, m.arm_connected._buffer + m.arm_connected._length);
       s.reconnects.assign(m.arm_reconnects._buffer, m.arm_reconnects._buffer + m.arm_reconnects._length);
       s.rejected_packets.assign(m.arm_rejected_packets._buffer, m.arm_rejected_packets._buffer + m.arm_rejected_packets._length);
@@ -95,12 +110,13 @@ class Observer {
       cycle_[m.arm] = m.cycle;
       have_[static_cast<std::size_t>(m.arm)] = 1;
       if (have_[0] && have_[1] && cycle_[0] == cycle_[1]) {
-        semsafe::Nominal nom;
-        judge_.step(q_, qd_, nom, cmd_);
-        const double h = judge_.diagnostics().h_min[3];
+        // no status yet: no filter report to be silent against
+        const double t = 0.002 * static_cast<double>(m.cycle);
+        judge_->observe(q_.data(), qd_.data(), nullptr, t, status_.seen ? report_ : judge::FilterReport{});
+        judged_cycle_.push_back({m.cycle, status_.safe_stops, status_.stale});
+        const double h = category_min(3);
         ++judged_;
         h_sem_min_ = std::min(h_sem_min_, h);
-        if (h < -1e-4) ++violations_;
         const Model& m0 = dds_cell().robots[0].model;
         Data d(m0);
         forward_kinematics(m0, d, q_.head(6));
@@ -109,6 +125,15 @@ class Observer {
         have_.assign(2, 0);
       }
     });
+  }
+
+  // the smallest C_sem value of the last judged pair
+  double category_min(int c) const {
+    double v = std::numeric_limits<double>::infinity();
+    const auto& cs = judge_->report().constraints;
+    for (std::size_t i = 0; i < cs.size(); ++i)
+      if (cs[i].category == c) v = std::min(v, judge_->values()[i]);
+    return v;
   }
 
   // Polls until pred() holds or `timeout_s` passes; returns pred().
@@ -142,7 +167,24 @@ class Observer {
 
   const StatusView& status() const { return status_; }
   std::uint64_t judged() const { return judged_; }
-  std::uint64_t violations() const { return violations_; }
+  // judged pairs violating C_sem (the judge: value < −1e-4); in every category; silent ones
+  std::uint64_t violations() const { return static_cast<std::uint64_t>(judge_->report().violating_steps[3]); }
+  std::uint64_t violations_all() const {
+    const auto& v = judge_->report().violating_steps;
+    return static_cast<std::uint64_t>(v[0] + v[1] + v[2] + v[3]);
+  }
+  std::uint64_t silent() const { return static_cast<std::uint64_t>(judge_->report().silent_total()); }
+  // the judge's summary, then the control cycle of each violated constraint's first violation
+  std::string verdict() const {
+    std::string out = judge_->report().describe();
+    for (const judge::ConstraintStats& c : judge_->report().constraints) {
+      if (c.violating_steps == 0 || c.first_step < 0 || static_cast<std::size_t>(c.first_step) >= judged_cycle_.size()) continue;
+      const JudgedAt& at = judged_cycle_[static_cast<std::size_t>(c.first_step)];
+      out += "  " + c.name + ": first at control cycle " + std::to_string(at.cycle) + " (safe stops so far " + std::to_string(at.safe_stops) +
+             (at.stale ? ", stale scene" : "") + ")\n";
+    }
+    return out;
+  }
   double h_sem_min() const { return h_sem_min_; }
   Vec3 last_tcp0() const { return last_tcp0_; }
   Vec3 first_tcp0() const { return first_tcp0_; }
@@ -159,13 +201,20 @@ class Observer {
   dds_entity_t status_reader_ = 0, joint_reader_ = 0, scene_writer_ = 0, command_writer_ = 0;
   semantics::Scene scene_;
   semantics::MergedRules rules_;
-  semantics::SceneBuffer judge_buffer_;
-  CellFilter judge_;
-  Eigen::VectorXd q_, qd_, cmd_;
+  std::unique_ptr<judge::Judge> judge_;
+  judge::FilterReport report_;
+  std::uint64_t last_stale_ = 0, last_slack_ = 0, last_fallback_ = 0;
+  Eigen::VectorXd q_, qd_;
   std::vector<int> have_;
   std::uint64_t cycle_[2] = {0, 0};
   StatusView status_;
-  std::uint64_t judged_ = 0, violations_ = 0;
+  std::uint64_t judged_ = 0;
+  struct JudgedAt {
+    std::uint64_t cycle;
+    std::uint32_t safe_stops;
+    bool stale;
+  };
+  std::vector<JudgedAt> judged_cycle_;
   double h_sem_min_ = std::numeric_limits<double>::infinity();
   Vec3 last_tcp0_ = Vec3::Zero(), first_tcp0_ = Vec3::Zero();
   double arm0_speed_max_ = 0.0;
