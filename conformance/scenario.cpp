@@ -713,6 +713,24 @@ void Episode::step() noexcept {
   finish();
 }
 
+sem::Scene Scenario::scene_at(double t_s) const {
+  sem::Scene sc = scene;
+  for (const MovingObject& m : moving_objects) {
+    if (m.object < 0 || m.object >= static_cast<int>(sc.objects.size())) continue;
+    const double t = std::clamp(t_s, m.start_s, std::max(m.start_s, m.stop_s)) - m.start_s;
+    sc.objects[static_cast<std::size_t>(m.object)].pose.translation() += t * m.velocity;
+  }
+  return sc;
+}
+
+void Episode::publish_scene(const sem::Scene& scene) {
+  const double now = sem::steady_now_s();
+  const std::string rules = rules_json(mode_ == FilterMode::kGeo ? sem::MergedRules{} : scenario_.rules);
+  const std::string doc = sem::to_json(scene);
+  check_c(semsafe_scene_set_json(scene_.get(), doc.c_str(), rules.c_str(), now), "semsafe_scene_set_json", semsafe_scene_last_error(scene_.get()));
+  judge_buffer_.publish(scene, scenario_.rules, now);
+}
+
 void Episode::publish_update(const sem::MergedRules* filter_rules) {
   const double now = sem::steady_now_s();
   const std::string rules = rules_json(mode_ == FilterMode::kGeo ? sem::MergedRules{} : filter_rules ? *filter_rules : scenario_.rules);
@@ -736,13 +754,18 @@ void Episode::record(const Eigen::VectorXd& u) noexcept {
 
 void Episode::run_judge() {
   verdict_->reset();
+  const bool moving = !scenario_.moving_objects.empty();
+  if (moving) verdict_->set_scene(scenario_.scene, scenario_.rules);
   const int recorded = std::min(k_ + (failed_ ? 1 : 0), total_steps_);
-  for (int k = 0; k < recorded; ++k)
+  for (int k = 0; k < recorded; ++k) {
+    if (moving) verdict_->set_scene(scenario_.scene_at(k * period_s_), scenario_.rules);  // the ground truth of step k
     verdict_->observe(traj_q_.col(k).data(), traj_qd_.col(k).data(), traj_u_.col(k).data(), k * period_s_,
                       traj_filter_[static_cast<std::size_t>(k)]);
+  }
   // the final state, which no filter step saw
   Eigen::VectorXd q(static_cast<Eigen::Index>(n_)), qd(static_cast<Eigen::Index>(n_));
   plant_.get_state(q, qd);
+  if (moving) verdict_->set_scene(scenario_.scene_at(recorded * period_s_), scenario_.rules);
   verdict_->observe(q.data(), qd.data(), nullptr, recorded * period_s_, ::semsafe::judge::FilterReport{});
   const ::semsafe::judge::Report& r = verdict_->report();
   JudgeStats& j = st_.judge;
@@ -772,7 +795,9 @@ void Episode::write_judge_trace(std::ostream& out) {
     std::snprintf(buf, sizeof buf, "%.6g", v);
     return buf;
   };
+  const bool moving = !scenario_.moving_objects.empty();
   for (int k = 0; k < recorded; ++k) {
+    if (moving) verdict_->set_scene(scenario_.scene_at(k * period_s_), scenario_.rules);
     const std::array<double, kNumBarrierCategories> jv =
         verdict_->evaluate(traj_q_.col(k).data(), traj_qd_.col(k).data(), traj_u_.col(k).data(), k * period_s_);
     const ::semsafe::judge::FilterReport& f = traj_filter_[static_cast<std::size_t>(k)];

@@ -70,6 +70,15 @@ struct NominalFault {
   Kind kind = Kind::kNaN;
 };
 
+// A free scene object that slides (translates, world frame) at `velocity` [m/s] from `start_s` to
+// `stop_s`: the ground truth changes while the arms move (the perception side publishes a new scene
+// every step, Episode::publish_scene).
+struct MovingObject {
+  int object = -1;  // index into Scenario::scene.objects (not held)
+  Vec3 velocity = Vec3::Zero();
+  double start_s = 0.0, stop_s = 0.0;
+};
+
 struct Scenario {
   std::string name;         // "table4_electronics", "random_0000002a"
   std::string description;  // one line for people
@@ -84,6 +93,9 @@ struct Scenario {
   double duration_s = 6.0;
   std::uint64_t seed = 0;   // random episodes: the seed; Table 4: 0
   std::vector<NominalFault> nominal_faults;  // none by default
+  std::vector<MovingObject> moving_objects;  // none by default: the scene is static
+  // The ground-truth scene at time t [s]: `scene` with every moving object displaced. Allocates.
+  semantics::Scene scene_at(double t_s) const;
 };
 
 // A cell file loaded twice: the C++ Cell (scenarios, simulator, judge) and the C ABI cell handle the
@@ -219,6 +231,9 @@ class Episode {
   // tightened variant, or the reference when null). Allocates (semantic side); may throw
   // semsafe::Error (the C ABI's message when the C scene rejects the publication).
   void publish_update(const semantics::MergedRules* filter_rules = nullptr);
+  // Semantic side: publishes `scene` (the scenario's objects, moved: Scenario::scene_at) with the
+  // scenario's rules to both scenes, fresh stamps. Allocates; may throw semsafe::Error.
+  void publish_scene(const semantics::Scene& scene);
 
   // The filter under test (C ABI handle, owned by the Episode) and its last step's diagnostics.
   const semsafe_filter_t* filter() const noexcept { return filter_.get(); }

@@ -4,7 +4,7 @@
 //   semsafe-soak [--episodes N] [--seed S] [--level velocity|torque|both] [--out DIR] [--jobs J]
 //                [--seconds T] [--fail-on silent|violations] [--cell FILE] [--family NAME] [--no-traces]
 //
-// Families (episode i runs family i mod 7, or every episode the --family, seeded with S + i; every episode is Sem-CBF through the
+// Families (episode i runs family i mod 8, or every episode the --family, seeded with S + i; every episode is Sem-CBF through the
 // C ABI, as vendors link it):
 //   random_rules      random rules from the rule base on random clutter (the conformance generator)
 //   swap_holding      both arms swap places while holding what the scene gives them, so that they
@@ -17,6 +17,11 @@
 //                     ±10⁶ (10 steps) and ± the joint limits (50 steps), the sign flipping each step
 //   sweep_prism       the UR10e's wet funnel swept straight across the laptop's not_above prism, in
 //                     a random direction and height (Table 4's electronics scene)
+//   moving_object     the UR5e carries the filled cup towards the laptop while the laptop (or the
+//                     phone) slides towards the cup at 0.05–0.5 m/s for 0.4–1 s; a new scene every
+//                     step, judged against the moving ground truth (Table 4's electronics scene).
+//                     Faster than the arm can retreat, a violation is unavoidable: it must be
+//                     flagged (slack or fallback), never silent.
 // The worst episode of each family and level is replayed and written step by step to
 // DIR/worst_<family>_<level>.csv (conformance/plot_soak_trace.py draws it).
 // Exit status: 0 when no episode violated silently (and, with --fail-on violations, none violated
@@ -50,8 +55,9 @@ using namespace semsafe::conformance;
 namespace sem = semsafe::semantics;
 using nlohmann::json;
 
-const char* kFamilies[] = {"random_rules", "swap_holding", "keep_out_target", "liquid_over", "stale_scene", "nominal_faults", "sweep_prism"};
-constexpr int kNumFamilies = 7;
+const char* kFamilies[] = {"random_rules", "swap_holding", "keep_out_target", "liquid_over", "stale_scene", "nominal_faults", "sweep_prism",
+                           "moving_object"};
+constexpr int kNumFamilies = 8;
 const char* kCat[4] = {"C_lim", "C_self", "C_env", "C_sem"};
 
 struct Job {
@@ -149,6 +155,32 @@ Scenario make_scenario(const Cell& cell, const Job& j, double seconds, double& m
       sc.seed = j.seed;
       return sc;
     }
+    case 7: {  // moving_object: the laptop (or the phone) slides towards the held cup
+      Scenario sc = table4_scenario(cell, "table4_electronics", seconds);
+      const int cup = sc.scene.held_by(0);
+      int mover = -1;
+      const char* ids[2] = {"laptop", "phone"};
+      const std::string want = ids[u(rng) < 0.4 ? 1 : 0];
+      for (std::size_t i = 0; i < sc.scene.objects.size(); ++i)
+        if (sc.scene.objects[i].id == want && sc.scene.holder_of(static_cast<int>(i)) < 0) mover = static_cast<int>(i);
+      if (cup < 0 || mover < 0 || sc.waypoints[0].empty())
+        throw Error(ErrorCode::kInvalidArgument, "soak: table4_electronics needs a cup held by the UR5e, a free " + want + " and UR5e waypoints");
+      const sem::SceneObject& m = sc.scene.objects[static_cast<std::size_t>(mover)];
+      // towards where the cup heads (the UR5e's last waypoint), on the table
+      Vec3 d = sc.waypoints[0].back().position - m.pose * m.shape.centroid();
+      d.z() = 0.0;
+      if (d.norm() < 1e-6) d = Vec3::UnitX();
+      d.normalize();
+      const double ang = 0.35 * u(rng), speed = 0.275 + 0.225 * u(rng);
+      d = Eigen::AngleAxisd(ang, Vec3::UnitZ()) * d;
+      const double start = (0.35 + 0.15 * u(rng)) * seconds, dur = 0.7 + 0.3 * u(rng);
+      sc.moving_objects.push_back({mover, speed * d, start, start + dur});
+      char b[40];
+      std::snprintf(b, sizeof b, "moving_%s_%08llx", want.c_str(), static_cast<unsigned long long>(j.seed));
+      sc.name = b;
+      sc.seed = j.seed;
+      return sc;
+    }
     default: return random_scenario(cell, j.seed, seconds);
   }
 }
@@ -161,7 +193,11 @@ Outcome run_job(const CellFile& cf, const Job& j, double seconds, std::ostream* 
     const Scenario sc = make_scenario(cf.cell(), j, seconds, max_age);
     o.name = sc.name;
     Episode e(cf, sc, j.level, FilterMode::kSem, max_age);
-    while (!e.done()) e.step();
+    const bool moving = !sc.moving_objects.empty();
+    while (!e.done()) {
+      if (moving) e.publish_scene(sc.scene_at(e.step_index() * 0.002));  // a new scene every step
+      e.step();
+    }
     e.run_judge();
     o.stats = e.stats();
     if (trace) e.write_judge_trace(*trace);
@@ -223,7 +259,7 @@ int main(int argc, char** argv) {
   for (int f = 0; f < kNumFamilies; ++f)
     if (only_family == kFamilies[f]) family_filter = f;
   if (!only_family.empty() && family_filter < 0) {
-    std::fprintf(stderr, "semsafe-soak: unknown --family '%s' (random_rules, swap_holding, keep_out_target, liquid_over, stale_scene, nominal_faults, sweep_prism)\n",
+    std::fprintf(stderr, "semsafe-soak: unknown --family '%s' (random_rules, swap_holding, keep_out_target, liquid_over, stale_scene, nominal_faults, sweep_prism, moving_object)\n",
                  only_family.c_str());
     return 2;
   }

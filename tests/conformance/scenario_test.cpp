@@ -122,4 +122,44 @@ TEST(Episode, InjectedNominalFaultsAreRejectedOrFilteredAndTheEpisodeGoesOn) {
   }
 }
 
+// A moving ground truth: Scenario::scene_at displaces the object by v·(t clamped to its window −
+// start); the judge of an episode judges each step against the scene of that step. The UR5e
+// carries the cup under Geo-CBF (no semantic rows) to its target above the laptop: with the laptop where it is the
+// judge sees the not_above rule violated; with the laptop slid 1 m away in the first 0.5 s it sees
+// that rule kept — and the filter under test was given the same scenes (Sem-CBF: nothing silent).
+TEST(Episode, AMovingObjectIsJudgedAgainstTheSceneOfEachStep) {
+  Scenario s = table4_scenario(cell(), "table4_electronics");
+  int laptop = -1;
+  for (std::size_t i = 0; i < s.scene.objects.size(); ++i)
+    if (s.scene.objects[i].id == "laptop") laptop = static_cast<int>(i);
+  ASSERT_GE(laptop, 0);
+  const Vec3 p0 = s.scene.objects[static_cast<std::size_t>(laptop)].pose.translation(), v(0.0, -2.0, 0.0);
+  s.moving_objects.push_back({laptop, v, 0.1, 0.6});
+  const auto at = [&](double t) { return s.scene_at(t).objects[static_cast<std::size_t>(laptop)].pose.translation(); };
+  EXPECT_EQ((at(0.05) - p0).norm(), 0.0);
+  EXPECT_NEAR((at(0.35) - (p0 + 0.25 * v)).norm(), 0.0, 1e-15);
+  EXPECT_NEAR((at(1.5) - (p0 + 0.5 * v)).norm(), 0.0, 1e-15);
+  const std::string rule = "C_sem not_above(ur5e.held_object, laptop)";
+  const auto violating = [&](const Scenario& sc, FilterMode mode, int& silent) {
+    Episode e(cell_file(), sc, FilterLevel::kVelocity, mode);
+    while (!e.done()) {
+      if (!sc.moving_objects.empty()) e.publish_scene(sc.scene_at(e.step_index() * 0.002));
+      e.step();
+    }
+    e.run_judge();
+    silent = e.stats().judge.silent_total();
+    for (const auto& c : e.judge_report().constraints)
+      if (c.name == rule) return c.violating_steps;
+    ADD_FAILURE() << "no constraint " << rule;
+    return -1;
+  };
+  Scenario still = s;
+  still.moving_objects.clear();
+  int silent = 0;
+  EXPECT_GT(violating(still, FilterMode::kGeo, silent), 100);
+  EXPECT_EQ(violating(s, FilterMode::kGeo, silent), 0);
+  EXPECT_EQ(violating(s, FilterMode::kSem, silent), 0);
+  EXPECT_EQ(silent, 0);
+}
+
 }  // namespace
