@@ -603,7 +603,11 @@ SEMSAFE_API semsafe_status_t semsafe_scene_set_max_age(semsafe_scene_t* scene, d
 SEMSAFE_API semsafe_status_t semsafe_scene_rule_count(const semsafe_scene_t* scene, size_t* count);
 SEMSAFE_API const char* semsafe_scene_rule_name(const semsafe_scene_t* scene, size_t k);
 
-/* What the filter does while the scene is stale (missing or older than max_age_s). */
+/* What the filter does while the scene is stale (missing or older than max_age_s). The tightening
+ * phases in linearly over 0.5 s of control time (counted in steps) from the first stale step, its
+ * rate entering the rows (a rule kept at its boundary stays feasible); the diagnostics' h stay
+ * measured against the rules' own margins and limits, so a stale phase is not reported as a
+ * violation of the rules by the extra margin. */
 typedef struct semsafe_stale_policy_t {
   uint32_t struct_size;          /* sizeof(semsafe_stale_policy_t) */
   double extra_margin_m;         /* added to every keep_out / not_above margin (≥ 0; default 0.05) */

@@ -75,6 +75,10 @@ struct StalePolicy {
   double extra_margin_m = 0.05;      // added to every keep_out / not_above margin
   double speed_scale = 0.5;          // multiplies every speed_near v_max and every speed limit
   bool force_reduced_limits = true;  // use the reduced limit set for every arm
+  // The tightening phases in linearly over this much control time after the scene goes stale
+  // (0: at once), its rate entering the rows as a moving boundary, so that a rule kept at its
+  // boundary stays feasible instead of starting the stale phase violated by the whole margin.
+  double ramp_s = 0.5;
 };
 
 // Everything the 500 Hz side reads. Sized at construction to a SceneCapacity; never resized.

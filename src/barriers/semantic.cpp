@@ -28,10 +28,10 @@ using detail::arm_count;
 void SemanticRowBuilder::distance_row(const BarrierContext& ctx, const geometry::DistanceResult& r, const geometry::DistanceResult* r_eps,
                                       int arm_index, int link, double radius_b, double margin, const char* rule_name, const char* detail,
                                       RowEmitter& out, BarrierCategory category, int region_arm, const Vec3* region_point,
-                                      const Vec3* region_point_eps) noexcept {
+                                      const Vec3* region_point_eps, double extra, double extra_rate) noexcept {
   if (!r.ok()) return;
   const BarrierParams& s = out.params();
-  const double h = r.distance - margin;
+  const double h = r.distance - margin;  // against the rule's own margin: what the diagnostics report
   const int row = out.push_dynamic(category, h, rule_name, detail);
   if (row < 0) return;
   Eigen::VectorXd& grad = out.grad();
@@ -56,9 +56,10 @@ void SemanticRowBuilder::distance_row(const BarrierContext& ctx, const geometry:
     }
   }
   // the row keeps a small robustness margin inside the boundary (polytope witnesses switch between
-  // vertices, the same for a rule's region and a held object's obstacle or table rows); diagnostics
-  // report h
-  out.emit(row, category, h - s.semantic_robustness_m, 0.0, bias, *ctx.qd);
+  // vertices, the same for a rule's region and a held object's obstacle or table rows) and the
+  // tightening `extra` (growing at extra_rate: the boundary moves towards the subject, ḣ_row =
+  // ḣ − extra_rate); diagnostics report h
+  out.emit(row, category, h - extra - s.semantic_robustness_m, -extra_rate, bias, *ctx.qd);
 }
 
 // A weighted sum of point velocities s = Σ wᵢ v(pᵢ) (a TCP or elbow speed: one point, w = 1; an
@@ -68,7 +69,7 @@ void SemanticRowBuilder::distance_row(const BarrierContext& ctx, const geometry:
 // changes with the motion (speed_near outside its radius), entering the torque-level barrier as
 // ḣ = v̇_allow − sign·ṡ_axis.
 void SemanticRowBuilder::speed_rows(const BarrierContext& ctx, int arm_index, std::span<const WeightedPoint> pts, double v_allow,
-                                    const char* rule_name, double v_allow_rate, RowEmitter& out) noexcept {
+                                    const char* rule_name, double v_allow_rate, RowEmitter& out, double v_rule) noexcept {
   const BarrierParams& s = out.params();
   const bool torque = ctx.level() == FilterLevel::kTorque;
   const ArmContext& a = ctx.arms[static_cast<std::size_t>(arm_index)];
@@ -86,7 +87,7 @@ void SemanticRowBuilder::speed_rows(const BarrierContext& ctx, int arm_index, st
     Vec3 e = Vec3::Zero();
     e[axis] = sign;
     const double h = v_allow - sign * vel[axis];
-    const int row = out.push_semantic(h, rule_name, detail[k]);
+    const int row = out.push_semantic(v_rule - sign * vel[axis], rule_name, detail[k]);  // reported against the rule's bound
     if (row < 0) return;
     grad.setZero();
     for (const WeightedPoint& wp : pts) add_point_gradient(a, wp.link, wp.p, e, wp.w, grad);  // grad·q̇ = sign·s_axis
@@ -117,35 +118,63 @@ void SemanticRowBuilder::speed_rows(const BarrierContext& ctx, int arm_index, st
 // TCP speed, elbow speed (origin of the forearm link, link 2) and momentum (link CoMs with their
 // masses, tool included, plus a held object's mass at the TCP). Returns whether some arm ran under
 // its reduced set.
-bool SemanticRowBuilder::ur_limit_rows(const BarrierContext& ctx, const sem::CompiledScene& scene, bool reduced, double speed_scale,
-                                       RowEmitter& out) noexcept {
+bool SemanticRowBuilder::ur_limit_rows(const BarrierContext& ctx, const sem::CompiledScene& scene, RowEmitter& out) noexcept {
   const int narms = arm_count(ctx);
   std::array<Vec3, sem::kMaxArms> tcp_p{};
   for (int a = 0; a < narms; ++a) tcp_p[static_cast<std::size_t>(a)] = tcp_pose_[static_cast<std::size_t>(a)].translation();
-  const sem::ActiveLimits lim = sem::active_limits(scene.limits, reduced, std::span<const Vec3>(tcp_p.data(), static_cast<std::size_t>(narms)));
+  const std::span<const Vec3> tcps(tcp_p.data(), static_cast<std::size_t>(narms));
+  const sem::ActiveLimits lim = sem::active_limits(scene.limits, out.params().reduced_mode, tcps);
+  // a stale scene moves the limits the share tight_.reduced of the way to the reduced set
+  const sem::ActiveLimits lim_r = tight_.reduced > 0.0 ? sem::active_limits(scene.limits, true, tcps) : lim;
   bool any_reduced = false;
   for (int a = 0; a < narms; ++a) {
     const sem::LimitSet& L = lim.arm[static_cast<std::size_t>(a)];
-    any_reduced = any_reduced || lim.reduced[static_cast<std::size_t>(a)];
+    const sem::LimitSet& R = lim_r.arm[static_cast<std::size_t>(a)];
+    any_reduced = any_reduced || lim.reduced[static_cast<std::size_t>(a)] || tight_.reduced > 0.0;
     const ArmContext& aw = ctx.arms[static_cast<std::size_t>(a)];
     const double inv_sqrt3 = 1.0 / std::sqrt(3.0);
-    if (std::isfinite(L.tcp_speed_mps)) {
+    // the rule's bound n (normal set, or the reduced one in force without the stale policy), the
+    // bound enforced (blended towards the reduced r and scaled) and its rate
+    struct Bound {
+      double rule = std::numeric_limits<double>::infinity(), allow = std::numeric_limits<double>::infinity(), rate = 0.0;
+    };
+    const auto bound = [&](double n, double r) {
+      Bound b;
+      r = std::min(n, r);
+      if (!std::isfinite(n) && !std::isfinite(r)) return b;
+      if (!std::isfinite(n)) {  // no normal bound to blend from: the reduced one at once
+        b.rule = r;
+        b.allow = r * tight_.scale;
+        b.rate = r * tight_.scale_rate;
+        return b;
+      }
+      const double v = n + tight_.reduced * (r - n), v_rate = tight_.reduced_rate * (r - n);
+      b.rule = n;
+      b.allow = v * tight_.scale;
+      b.rate = v_rate * tight_.scale + v * tight_.scale_rate;
+      return b;
+    };
+    const Bound tcp = bound(L.tcp_speed_mps, R.tcp_speed_mps), elbow = bound(L.elbow_speed_mps, R.elbow_speed_mps),
+                mom = bound(L.momentum_kgmps, R.momentum_kgmps);
+    if (std::isfinite(tcp.allow)) {
       const WeightedPoint wp{aw.tcp_link, tcp_p[static_cast<std::size_t>(a)], 1.0};
-      speed_rows(ctx, a, std::span<const WeightedPoint>(&wp, 1), L.tcp_speed_mps * speed_scale * inv_sqrt3, "tcp_speed_limit", 0.0, out);
+      speed_rows(ctx, a, std::span<const WeightedPoint>(&wp, 1), tcp.allow * inv_sqrt3, "tcp_speed_limit", tcp.rate * inv_sqrt3, out,
+                 tcp.rule * inv_sqrt3);
     }
-    if (std::isfinite(L.elbow_speed_mps) && aw.dof > 2) {
+    if (std::isfinite(elbow.allow) && aw.dof > 2) {
       const WeightedPoint wp{2, aw.data->p[2], 1.0};
-      speed_rows(ctx, a, std::span<const WeightedPoint>(&wp, 1), L.elbow_speed_mps * speed_scale * inv_sqrt3, "elbow_speed_limit", 0.0, out);
+      speed_rows(ctx, a, std::span<const WeightedPoint>(&wp, 1), elbow.allow * inv_sqrt3, "elbow_speed_limit", elbow.rate * inv_sqrt3, out,
+                 elbow.rule * inv_sqrt3);
     }
-    if (std::isfinite(L.momentum_kgmps)) {
+    if (std::isfinite(mom.allow)) {
       std::array<WeightedPoint, 16> pts{};
       int np = 0;
       for (int j = 0; j < aw.dof && np < 15; ++j) pts[static_cast<std::size_t>(np++)] = {j, aw.data->com[static_cast<std::size_t>(j)], aw.model->compiled(j).mass};
       const int held = scene.held_object[static_cast<std::size_t>(a)];
       if (held >= 0 && held < scene.num_objects() && scene.objects()[static_cast<std::size_t>(held)].mass_kg > 0.0)
         pts[static_cast<std::size_t>(np++)] = {aw.tcp_link, tcp_p[static_cast<std::size_t>(a)], scene.objects()[static_cast<std::size_t>(held)].mass_kg};
-      speed_rows(ctx, a, std::span<const WeightedPoint>(pts.data(), static_cast<std::size_t>(np)), L.momentum_kgmps * speed_scale * inv_sqrt3,
-                 "momentum_limit", 0.0, out);
+      speed_rows(ctx, a, std::span<const WeightedPoint>(pts.data(), static_cast<std::size_t>(np)), mom.allow * inv_sqrt3, "momentum_limit",
+                 mom.rate * inv_sqrt3, out, mom.rule * inv_sqrt3);
     }
   }
   return any_reduced;
@@ -193,19 +222,28 @@ void SemanticRowBuilder::held_table_rows(const BarrierContext& ctx, const sem::C
   }
 }
 
-bool SemanticRowBuilder::build(const BarrierContext& ctx, const sem::CompiledScene& scene, bool stale, const sem::StalePolicy& policy,
-                               RowEmitter& out) noexcept {
-  const double extra_margin = stale ? policy.extra_margin_m : 0.0;
-  const double speed_scale = stale ? policy.speed_scale : 1.0;
+bool SemanticRowBuilder::build(const BarrierContext& ctx, const sem::CompiledScene& scene, double stale_fraction, double stale_rate,
+                               const sem::StalePolicy& policy, RowEmitter& out) noexcept {
+  const double f = std::isfinite(stale_fraction) ? std::clamp(stale_fraction, 0.0, 1.0) : 1.0;
+  const double fr = f < 1.0 && std::isfinite(stale_rate) ? std::max(0.0, stale_rate) : 0.0;
+  tight_ = Tightening{};
+  tight_.margin = policy.extra_margin_m * f;
+  tight_.margin_rate = policy.extra_margin_m * fr;
+  tight_.scale = 1.0 - (1.0 - policy.speed_scale) * f;
+  tight_.scale_rate = -(1.0 - policy.speed_scale) * fr;
+  if (policy.force_reduced_limits) {
+    tight_.reduced = f;
+    tight_.reduced_rate = fr;
+  }
   const int narms = arm_count(ctx);
   for (int a = 0; a < narms; ++a) {
     const ArmContext& aw = ctx.arms[static_cast<std::size_t>(a)];
     tcp_pose_[static_cast<std::size_t>(a)] = aw.data->frame[static_cast<std::size_t>(aw.tcp)];
   }
-  const bool reduced = ur_limit_rows(ctx, scene, out.params().reduced_mode || (stale && policy.force_reduced_limits), speed_scale, out);
+  const bool reduced = ur_limit_rows(ctx, scene, out);
   if (ctx.environment().table) held_table_rows(ctx, scene, out);
   held_body_rows(ctx, scene, out);
-  for (const sem::CompiledRule& rule : scene.rules()) rule_rows(ctx, scene, rule, extra_margin, speed_scale, out);
+  for (const sem::CompiledRule& rule : scene.rules()) rule_rows(ctx, scene, rule, out);
   return reduced;
 }
 

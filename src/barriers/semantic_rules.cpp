@@ -10,7 +10,7 @@ namespace semsafe::barriers {
 namespace sem = semantics;
 
 void SemanticRowBuilder::rule_rows(const BarrierContext& ctx, const sem::CompiledScene& scene, const sem::CompiledRule& rule,
-                                   double extra_margin, double speed_scale, RowEmitter& out) noexcept {
+                                   RowEmitter& out) noexcept {
   const auto objects = scene.objects();
   const int arm = rule.subject.arm;
   if (arm < 0 || arm >= detail::arm_count(ctx)) return;
@@ -32,7 +32,7 @@ void SemanticRowBuilder::rule_rows(const BarrierContext& ctx, const sem::Compile
   }
   switch (rule.type) {
     case sem::RuleType::kKeepOut:
-    case sem::RuleType::kNotAbove: region_rows(ctx, rule, obj, held_subject, extra_margin, out); break;
+    case sem::RuleType::kNotAbove: region_rows(ctx, rule, obj, held_subject, out); break;
     case sem::RuleType::kKeepUpright: {
       if (!held_subject) break;
       const sem::CompiledObject& ho = objects[static_cast<std::size_t>(rule.subject_object)];
@@ -70,12 +70,16 @@ void SemanticRowBuilder::rule_rows(const BarrierContext& ctx, const sem::Compile
       }
       const geometry::DistanceResult r = geometry::distance(*oshape, geometry::Sphere{p, 0.0});
       if (!r.ok()) break;
-      const double v = rule.v_max_mps * speed_scale + s.speed_blend_per_m * std::max(0.0, r.distance - rule.radius_m);
-      // outside the radius the bound shrinks as the TCP approaches: v̇ = blend · ṙ, ṙ = n·v_tcp
-      const double v_rate = r.distance > rule.radius_m ? s.speed_blend_per_m * r.normal.dot(point_velocity(*aw.model, *aw.data, tcp_link, p).head<3>())
-                                                       : 0.0;
+      const double blend = s.speed_blend_per_m * std::max(0.0, r.distance - rule.radius_m);
+      const double v = rule.v_max_mps * tight_.scale + blend;
+      // outside the radius the bound shrinks as the TCP approaches: v̇ = blend · ṙ, ṙ = n·v_tcp;
+      // a stale scene's speed scale shrinks it at its rate
+      const double v_rate = (r.distance > rule.radius_m ? s.speed_blend_per_m * r.normal.dot(point_velocity(*aw.model, *aw.data, tcp_link, p).head<3>())
+                                                        : 0.0) +
+                            rule.v_max_mps * tight_.scale_rate;
       const WeightedPoint wp{tcp_link, p, 1.0};
-      speed_rows(ctx, arm, std::span<const WeightedPoint>(&wp, 1), v / std::sqrt(3.0), rname, v_rate / std::sqrt(3.0), out);
+      speed_rows(ctx, arm, std::span<const WeightedPoint>(&wp, 1), v / std::sqrt(3.0), rname, v_rate / std::sqrt(3.0), out,
+                 (rule.v_max_mps + blend) / std::sqrt(3.0));
       break;
     }
   }
@@ -91,7 +95,7 @@ void SemanticRowBuilder::rule_rows(const BarrierContext& ctx, const sem::Compile
 // translates with the centroid whatever the object's rotation. The subject's own held object is
 // no region for itself.
 void SemanticRowBuilder::region_rows(const BarrierContext& ctx, const sem::CompiledRule& rule, const sem::CompiledObject* obj,
-                                     bool held_subject, double extra_margin, RowEmitter& out) noexcept {
+                                     bool held_subject, RowEmitter& out) noexcept {
   const int arm = rule.subject.arm;
   const ArmContext& aw = ctx.arms[static_cast<std::size_t>(arm)];
   const int tcp_link = aw.tcp_link;
@@ -102,7 +106,7 @@ void SemanticRowBuilder::region_rows(const BarrierContext& ctx, const sem::Compi
   if (region_arm == arm || region_arm >= detail::arm_count(ctx)) return;
   const bool moving = region_arm >= 0;
   const bool keep_out = rule.type == sem::RuleType::kKeepOut;
-  const double margin = (keep_out ? rule.margin_m : 0.0) + extra_margin;
+  const double margin = keep_out ? rule.margin_m : 0.0;  // a stale scene's extra margin: tight_ (enforced, not reported)
   // the prism from the object's bottom to 3 m above its top, over its footprint inflated by the margin
   const auto make_prism = [&](const Vec3& lo_in, const Vec3& hi_in) {
     const Vec3 lo(lo_in.x() - rule.margin_m, lo_in.y() - rule.margin_m, lo_in.z());
@@ -143,7 +147,8 @@ void SemanticRowBuilder::region_rows(const BarrierContext& ctx, const sem::Compi
   const Vec3* rp = moving && !keep_out ? &centroid : nullptr;
   const Vec3* rp_eps = moving && !keep_out ? &centroid_eps : nullptr;
   const auto row = [&](const geometry::DistanceResult& r, const geometry::DistanceResult* re, int link, double radius, const char* detail) {
-    distance_row(ctx, r, re, arm, link, radius, margin, rname, detail, out, BarrierCategory::kSemantic, region_arm, rp, rp_eps);
+    distance_row(ctx, r, re, arm, link, radius, margin, rname, detail, out, BarrierCategory::kSemantic, region_arm, rp, rp_eps, tight_.margin,
+                 tight_.margin_rate);
   };
   if (held_subject) {
     geometry::DistanceResult re;

@@ -123,7 +123,16 @@ bool CellFilter::Impl::build_rows() noexcept {
     const semantics::CompiledScene* scene = scene_buffer->acquire();
     diag.scene_stale = scene_buffer->is_stale();
     diag.scene_sequence = scene ? scene->sequence : 0;
-    if (scene) diag.reduced_mode = semantic.build(ctx, *scene, diag.scene_stale, stale_policy, out);
+    // the stale policy phases in over ramp_s of control time (counted in steps: deterministic,
+    // whatever the wall clock does), its rate entering the rows
+    stale_steps = diag.scene_stale ? stale_steps + 1 : 0;
+    double fraction = 0.0, rate = 0.0;
+    if (diag.scene_stale) {
+      const double ramp = stale_policy.ramp_s;
+      fraction = ramp > 0.0 ? std::min(1.0, static_cast<double>(stale_steps) * s.period_s / ramp) : 1.0;
+      rate = ramp > 0.0 && fraction < 1.0 ? 1.0 / ramp : 0.0;
+    }
+    if (scene) diag.reduced_mode = semantic.build(ctx, *scene, fraction, rate, stale_policy, out);
   }
   diag.semantic_rows = out.semantic_rows();
   diag.semantic_rows_dropped = out.semantic_rows_dropped();
@@ -164,6 +173,7 @@ void CellFilter::set_environment(Environment env) { impl_->set_environment(std::
 void CellFilter::attach_scene(semantics::SceneBuffer* buffer, semantics::StalePolicy policy) {
   impl_->scene_buffer = buffer;
   impl_->stale_policy = policy;
+  impl_->stale_steps = 0;
   impl_->have_warm = false;
 }
 

@@ -92,6 +92,7 @@ struct CellFilter::Impl {
   std::string empty_name;
   semantics::SceneBuffer* scene_buffer = nullptr;
   semantics::StalePolicy stale_policy;
+  long stale_steps = 0;  // consecutive steps on a stale scene (the stale policy's ramp)
 };
 
 }  // namespace semsafe

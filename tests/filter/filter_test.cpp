@@ -1164,36 +1164,55 @@ INSTANTIATE_TEST_SUITE_P(Scenes, Table4,
                          });
 
 // A scene older than its max age switches to the declared conservative mode: reported in the
-// diagnostics, and the keep_out / not_above rows act with the wider margin.
-TEST(SemanticRows, StaleSceneWidensMarginsAndIsReported) {
+// diagnostics; the keep_out / not_above rows enforce the wider margin e(t), phased in over ramp_s of
+// control time with its rate as a moving boundary — at the velocity level b = −γ (h − e − ε) + ė —
+// while the rows' h (the diagnostics) stay measured against the rule's own margin.
+TEST(SemanticRows, StaleSceneWidensMarginsGraduallyAndIsReported) {
   using namespace semsafe;
   using namespace semsafe::semantics;
   const Scene scene = load_scene_file(semsafe::testing::model_path("scenes/table4_electronics.json"), SceneLimits::for_cell(cell()));
   std::vector<SourcedRules> src{{RuleSource::kBuiltIn, "builtin", builtin_rules(scene)}};
   const MergedRules merged = merge_rules(src, scene);
-  SceneBuffer fresh(SceneCapacity{}, 1e9), stale(SceneCapacity{}, 1e-3);
+  SceneBuffer fresh(SceneCapacity{}, 1e9), stale(SceneCapacity{}, 1e-3), stale_now(SceneCapacity{}, 1e-3);
   fresh.publish(scene, merged);
   stale.publish(scene, merged, steady_now_s() - 1.0);  // captured a second ago
-  CellFilter a(cell(), FilterLevel::kVelocity), b(cell(), FilterLevel::kVelocity);
+  stale_now.publish(scene, merged, steady_now_s() - 1.0);
+  const FilterSettings fs;
+  CellFilter a(cell(), FilterLevel::kVelocity, fs), b(cell(), FilterLevel::kVelocity, fs), c(cell(), FilterLevel::kVelocity, fs);
   a.attach_scene(&fresh);
   StalePolicy policy;
   policy.extra_margin_m = 0.05;
+  policy.ramp_s = 0.5;
   b.attach_scene(&stale, policy);
+  StalePolicy at_once = policy;
+  at_once.ramp_s = 0.0;
+  c.attach_scene(&stale_now, at_once);
   Eigen::VectorXd q = home(a), qd = Eigen::VectorXd::Zero(a.dof()), cmd(a.dof());
   Nominal nom;
   ASSERT_EQ(a.step(q, qd, nom, cmd), StepStatus::kOk);
   ASSERT_EQ(b.step(q, qd, nom, cmd), StepStatus::kOk);
+  ASSERT_EQ(c.step(q, qd, nom, cmd), StepStatus::kOk);
   EXPECT_FALSE(a.diagnostics().scene_stale);
   EXPECT_TRUE(b.diagnostics().scene_stale);
   ASSERT_EQ(a.diagnostics().rows, b.diagnostics().rows);
-  int compared = 0;
-  for (int r = 0; r < a.diagnostics().rows; ++r) {
-    if (a.row_name(r).find("not_above") == std::string::npos) continue;
-    EXPECT_EQ(a.row_name(r), b.row_name(r));
-    EXPECT_NEAR(a.rows().h[r] - b.rows().h[r], 0.05, 1e-9) << a.row_name(r);
-    ++compared;
-  }
-  EXPECT_GT(compared, 0);
+  ASSERT_EQ(a.diagnostics().rows, c.diagnostics().rows);
+  const double gamma = fs.class_k[static_cast<std::size_t>(BarrierCategory::kSemantic)].gamma;
+  // e and ė of the tightening after k stale steps of the ramp
+  const auto compare = [&](const CellFilter& x, double e, double e_rate) {
+    int compared = 0;
+    for (int r = 0; r < a.diagnostics().rows; ++r) {
+      if (a.row_name(r).find("not_above") == std::string::npos) continue;
+      EXPECT_EQ(a.row_name(r), x.row_name(r));
+      EXPECT_NEAR(x.rows().h[r], a.rows().h[r], 1e-12) << a.row_name(r);  // reported against the rule's margin
+      EXPECT_NEAR(x.rows().b[r] - a.rows().b[r], gamma * e + e_rate, 1e-9) << a.row_name(r);
+      ++compared;
+    }
+    EXPECT_GT(compared, 0);
+  };
+  compare(b, 0.05 * fs.period_s / 0.5, 0.05 / 0.5);  // one step into the ramp
+  compare(c, 0.05, 0.0);                              // ramp 0: the whole margin at once
+  for (int k = 1; k < 250; ++k) ASSERT_EQ(b.step(q, qd, nom, cmd), StepStatus::kOk);
+  compare(b, 0.05, 0.0);  // 250 steps × 2 ms = the 0.5 s ramp: the whole margin, no rate
 }
 
 }  // namespace

@@ -21,7 +21,8 @@
 //
 // Direct mode (default): the executor runs the project's simulator and a CellFilter in-process, one
 // step per 2 ms of simulated time. Modes: none (nominal straight to the plant), geo (Geo-CBF:
-// limits, self, table, the plan's obstacle objects as convex obstacles), sem (Geo-CBF + the scene's
+// limits, self, table, the plan's obstacle objects as convex obstacles, the held objects as
+// collision bodies: the scene without its rules), sem (Geo-CBF + the scene's
 // semantic rules from the built-in rule base, republished at every grasp and release so the held
 // object's rules follow it). In every mode a second filter with the scene attached only measures
 // the barriers (C_sem included); its command is discarded.
@@ -97,7 +98,8 @@ const char* kCat[] = {"C_lim", "C_self", "C_env", "C_sem"};
 
 struct SceneSide {
   sem::SceneBuffer buffer{sem::SceneCapacity{}, 1e9};
-  void publish(const sem::Scene& s) { buffer.publish(s, merged(s)); }
+  bool geometric_only = false;  // Geo-CBF: the scene's held objects as collision bodies, no rules
+  void publish(const sem::Scene& s) { buffer.publish(s, geometric_only ? sem::MergedRules{} : merged(s)); }
   static sem::MergedRules merged(const sem::Scene& s) {
     std::vector<sem::SourcedRules> src{{sem::RuleSource::kBuiltIn, "builtin", sem::builtin_rules(s)}};
     return sem::merge_rules(src, s);
@@ -453,9 +455,12 @@ json run_direct(const Cell& cell, const std::string& cell_path, Plan& P, Truth t
   const FilterLevel level = level_s == "torque" ? FilterLevel::kTorque : FilterLevel::kVelocity;
   FilterSettings fs;
   CellFilter f(cell, level, fs, P.env);
+  // Sem-CBF: the scene and its rules; Geo-CBF: the scene without rules (held objects are bodies of
+  // C_self and C_env, as everywhere else); no filter: nothing
   SceneSide side_f;
+  side_f.geometric_only = mode == "geo";
   side_f.publish(scene);
-  if (mode == "sem") f.attach_scene(&side_f.buffer);
+  if (mode != "none") f.attach_scene(&side_f.buffer);
   Verdict V(cell_path, std::move(truth), level, fs);
   sim::SimSettings ss;
   ss.hard_stops = false;

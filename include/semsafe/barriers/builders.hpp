@@ -160,10 +160,13 @@ class SemanticRowBuilder {
   // Set-up: per-arm row names; a held object (a body on its arm's TCP link) gets C_self rows
   // against its own arm's links at least `within_arm_min_separation` links from the TCP link.
   explicit SemanticRowBuilder(const BarrierContext& ctx, int within_arm_min_separation = 3);
-  // Builds the rows of `scene`; `stale` applies `policy` (extra margins, scaled speeds, reduced
-  // limits). Returns whether some arm ran under its reduced limit set.
-  bool build(const BarrierContext& ctx, const semantics::CompiledScene& scene, bool stale, const semantics::StalePolicy& policy,
-             RowEmitter& out) noexcept;
+  // Builds the rows of `scene`. A stale scene applies `policy` (extra margins, scaled speeds,
+  // reduced limits) to the fraction `stale_fraction` ∈ [0, 1] (0: fresh), which grows at
+  // `stale_rate` [1/s] (the ramp): the rows enforce the tightened bounds with the tightening's rate,
+  // while every row's h (the diagnostics) stays measured against the rule's own margin and limits.
+  // Returns whether some arm ran under its reduced limit set.
+  bool build(const BarrierContext& ctx, const semantics::CompiledScene& scene, double stale_fraction, double stale_rate,
+             const semantics::StalePolicy& policy, RowEmitter& out) noexcept;
 
  private:
   struct WeightedPoint {
@@ -171,14 +174,23 @@ class SemanticRowBuilder {
     Vec3 p;
     double w;
   };
+  // The stale tightening in force this step: the extra margin and the speed scale, and their rates.
+  struct Tightening {
+    double margin = 0.0, margin_rate = 0.0;  // [m], [m/s]
+    double scale = 1.0, scale_rate = 0.0;    // speed bounds × scale; [1/s]
+    double reduced = 0.0, reduced_rate = 0.0;  // the share of the way from the normal to the reduced limits
+  };
+  Tightening tight_;
   // One distance row: r's side b is a material point of `arm`'s `link` (radius_b off its witness);
   // side a is fixed in the world, or — region_arm ≥ 0 — moves with that arm's TCP link (a rule's
   // region around an object another arm holds) with the velocity of its witness, or of
   // region_point when given (region_point_eps: the same at q + ε q̇, for r_eps).
+  // `extra`, `extra_rate`: a tightening the row enforces (the stale margin, growing at its rate) on
+  // top of `margin`; the row's h (diagnostics) is against `margin` alone.
   void distance_row(const BarrierContext& ctx, const geometry::DistanceResult& r, const geometry::DistanceResult* r_eps, int arm,
                     int link, double radius_b, double margin, const char* rule_name, const char* detail, RowEmitter& out,
                     BarrierCategory category = BarrierCategory::kSemantic, int region_arm = -1, const Vec3* region_point = nullptr,
-                    const Vec3* region_point_eps = nullptr) noexcept;
+                    const Vec3* region_point_eps = nullptr, double extra = 0.0, double extra_rate = 0.0) noexcept;
   // C_env (static obstacles) and C_self (the other arms' bodies and held objects, the own arm's
   // distant links) rows of every held object.
   void held_body_rows(const BarrierContext& ctx, const semantics::CompiledScene& scene, RowEmitter& out) noexcept;
@@ -190,15 +202,15 @@ class SemanticRowBuilder {
   };
   void held_pair_row(const BarrierContext& ctx, int arm_a, const Held& A, int arm_b, int link_b, const geometry::Capsule* capsule_b,
                      const Held* held_b, const Vec3& center_b, double bound_b, const char* detail, RowEmitter& out) noexcept;
+  // v_allow: the bound the rows enforce (tightened); v_rule: the rule's own bound, which the rows'
+  // h (diagnostics) are measured against.
   void speed_rows(const BarrierContext& ctx, int arm, std::span<const WeightedPoint> pts, double v_allow, const char* rule_name,
-                  double v_allow_rate, RowEmitter& out) noexcept;
-  bool ur_limit_rows(const BarrierContext& ctx, const semantics::CompiledScene& scene, bool reduced, double speed_scale,
-                     RowEmitter& out) noexcept;
+                  double v_allow_rate, RowEmitter& out, double v_rule) noexcept;
+  bool ur_limit_rows(const BarrierContext& ctx, const semantics::CompiledScene& scene, RowEmitter& out) noexcept;
   void held_table_rows(const BarrierContext& ctx, const semantics::CompiledScene& scene, RowEmitter& out) noexcept;
   void region_rows(const BarrierContext& ctx, const semantics::CompiledRule& rule, const semantics::CompiledObject* obj, bool held_subject,
-                   double extra_margin, RowEmitter& out) noexcept;
-  void rule_rows(const BarrierContext& ctx, const semantics::CompiledScene& scene, const semantics::CompiledRule& rule,
-                 double extra_margin, double speed_scale, RowEmitter& out) noexcept;
+                   RowEmitter& out) noexcept;
+  void rule_rows(const BarrierContext& ctx, const semantics::CompiledScene& scene, const semantics::CompiledRule& rule, RowEmitter& out) noexcept;
 
   geometry::ConvexPolytope held_world_;      // scratch: a held object in the world
   geometry::ConvexPolytope held_world_eps_;  // the same at q + ε q̇
