@@ -554,14 +554,8 @@ Episode::Episode(const CellFile& cf, const Scenario& scenario, FilterLevel level
   c_diag_.struct_size = sizeof c_diag_;
   total_steps_ = static_cast<int>(std::lround(scenario.duration_s / settings.period_s));
   // --- the independent judge, from the cell file and the scenario's ground truth ---
-  ::semsafe::judge::Options jo;
-  jo.level = level;
-  jo.tolerance = kViolationTolerance;
-  jo.margin_self_m = settings.margin_self_m;
-  jo.margin_env_m = settings.margin_env_m;
-  jo.within_arm_min_separation = settings.within_arm_min_separation;
-  jo.reduced_mode = settings.reduced_mode;
-  verdict_ = std::make_unique<::semsafe::judge::Judge>(cf.path(), scenario.scene, scenario.rules, scenario.env, jo);
+  verdict_ = std::make_unique<::semsafe::judge::Judge>(cf.path(), scenario.scene, scenario.rules, scenario.env,
+                                                       ::semsafe::judge::options_for(settings, level, kViolationTolerance));
   traj_q_.resize(n, total_steps_);
   traj_qd_.resize(n, total_steps_);
   traj_u_.resize(n, total_steps_);

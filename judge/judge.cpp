@@ -24,6 +24,17 @@ const char* category_name(int c) noexcept {
   return c >= 0 && c < kCategories ? names[c] : "?";
 }
 
+Options options_for(const FilterSettings& settings, FilterLevel level, double tolerance) noexcept {
+  Options o;
+  o.level = level;
+  o.tolerance = tolerance;
+  o.margin_self_m = settings.margin_self_m;
+  o.margin_env_m = settings.margin_env_m;
+  o.within_arm_min_separation = settings.within_arm_min_separation;
+  o.reduced_mode = settings.reduced_mode;
+  return o;
+}
+
 namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
@@ -167,19 +178,24 @@ struct Judge::Impl {
     build_bodies();
     build_constraints();
     for (Constraint& c : cons) {
-      const auto [it, fresh] = stat_of.emplace(c.name, static_cast<int>(report.constraints.size()));
-      c.stat = it->second;
-      if (fresh) {
-        ConstraintStats s;
-        s.name = c.name;
-        s.category = c.category;
-        report.constraints.push_back(std::move(s));
-      }
+      const auto it = stat_of.find(c.name);
+      if (it != stat_of.end()) c.stat = it->second;
+      else add_stat(c);
     }
     values.assign(report.constraints.size(), kInf);
     running_min.resize(report.constraints.size(), kInf);
     body_tf.resize(bodies.size());
     body_center.resize(bodies.size());
+  }
+
+  // a new Report::constraints entry for c
+  void add_stat(Constraint& c) {
+    c.stat = static_cast<int>(report.constraints.size());
+    stat_of.emplace(c.name, c.stat);
+    ConstraintStats s;
+    s.name = c.name;
+    s.category = c.category;
+    report.constraints.push_back(std::move(s));
   }
 
   void set_scene(const sem::Scene& sc, const sem::MergedRules& r) {
@@ -308,14 +324,7 @@ struct Judge::Impl {
     report.worst_constraint.fill(-1);
     report.first_step.fill(-1);
     stat_of.clear();
-    for (Constraint& c : cons) {  // constraints of earlier scenes are forgotten
-      c.stat = static_cast<int>(report.constraints.size());
-      stat_of.emplace(c.name, c.stat);
-      ConstraintStats s;
-      s.name = c.name;
-      s.category = c.category;
-      report.constraints.push_back(std::move(s));
-    }
+    for (Constraint& c : cons) add_stat(c);  // constraints of earlier scenes are forgotten
     values.assign(report.constraints.size(), kInf);
     running_min.assign(report.constraints.size(), kInf);
   }

@@ -41,6 +41,7 @@
 #include <vector>
 
 #include "semsafe/barriers/environment.hpp"
+#include "semsafe/filter.hpp"
 #include "semsafe/rules.hpp"
 #include "semsafe/scene.hpp"
 
@@ -58,6 +59,10 @@ struct Options {
   double held_table_allowance_m = 0.002;     // a held object may touch the table and sink this far into it
   bool reduced_mode = false;                 // the UR-style reduced limits in force for every arm
 };
+
+// The options that judge what a filter with `settings` at `level` is asked to keep: its margins,
+// within-arm separation and reduced mode (the constraints' definitions, not the filter's code).
+Options options_for(const FilterSettings& settings, FilterLevel level, double tolerance = 1e-4) noexcept;
 
 // What the filter reported for the state of one step (for the silent-violation rule).
 struct FilterReport {

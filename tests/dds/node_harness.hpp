@@ -53,13 +53,9 @@ class Observer {
     scene_ = semantics::load_scene_file(model_path(scene_file), semantics::SceneLimits::for_cell(dds_cell()));
     std::vector<semantics::SourcedRules> src{{semantics::RuleSource::kBuiltIn, "builtin", semantics::builtin_rules(scene_)}};
     rules_ = semantics::merge_rules(src, scene_);
-    const FilterSettings fs;  // the control node's defaults
-    judge::Options jo;
-    jo.level = FilterLevel::kVelocity;
-    jo.margin_self_m = fs.margin_self_m;
-    jo.margin_env_m = fs.margin_env_m;
-    jo.within_arm_min_separation = fs.within_arm_min_separation;
-    judge_ = std::make_unique<judge::Judge>(model_path("cells/dual_ur.json"), scene_, rules_, Environment{}, jo);
+    // the control node's default settings
+    judge_ = std::make_unique<judge::Judge>(model_path("cells/dual_ur.json"), scene_, rules_, Environment{},
+                                            judge::options_for(FilterSettings{}, FilterLevel::kVelocity));
     q_ = Eigen::VectorXd::Zero(judge_->dof());
     qd_ = Eigen::VectorXd::Zero(judge_->dof());
     have_.assign(2, 0);

@@ -36,12 +36,8 @@ TEST(PerceptionClosedLoop, SemCbfOnPerceivedSceneKeepsGroundTruthRules) {
     SceneBuffer fb(SceneCapacity{}, 1e9);
     FilterSettings s;
     CellFilter f(cell(), FilterLevel::kVelocity, s, Environment{});
-    judge::Options jo;
-    jo.level = FilterLevel::kVelocity;
-    jo.margin_self_m = s.margin_self_m;
-    jo.margin_env_m = s.margin_env_m;
-    jo.within_arm_min_separation = s.within_arm_min_separation;
-    judge::Judge judge(semsafe::testing::model_path("cells/dual_ur.json"), gt, gt_rules, Environment{}, jo);
+    judge::Judge judge(semsafe::testing::model_path("cells/dual_ur.json"), gt, gt_rules, Environment{},
+                       judge::options_for(s, FilterLevel::kVelocity));
     if (mode == 1) f.attach_scene(&fb);
     semsafe::testing::Plant plant(cell(), FilterLevel::kVelocity, s.period_s);
     plant.q.resize(f.dof());

@@ -370,14 +370,8 @@ struct Verdict {
   std::array<long, 4> filter_violating{};
   std::array<double, 4> filter_h_min{1e9, 1e9, 1e9, 1e9};
   Verdict(const std::string& cell_file, Truth t, FilterLevel level, const FilterSettings& fs) : truth(std::move(t)) {
-    judge::Options jo;
-    jo.level = level;
-    jo.tolerance = kViolation;
-    jo.margin_self_m = fs.margin_self_m;
-    jo.margin_env_m = fs.margin_env_m;
-    jo.within_arm_min_separation = fs.within_arm_min_separation;
-    jo.reduced_mode = fs.reduced_mode;
-    judge = std::make_unique<judge::Judge>(cell_file, truth.scene, SceneSide::merged(truth.scene), truth.env, jo);
+    judge = std::make_unique<judge::Judge>(cell_file, truth.scene, SceneSide::merged(truth.scene), truth.env,
+                                           judge::options_for(fs, level, kViolation));
   }
   // the world changed (a grasp or a release): the judge follows
   void follow(const sem::Scene& world) {
