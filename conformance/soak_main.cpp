@@ -23,7 +23,9 @@
 //                     Faster than the arm can retreat, a violation is unavoidable: it must be
 //                     flagged (slack or fallback), never silent.
 // The worst episode of each family and level is replayed and written step by step to
-// DIR/worst_<family>_<level>.csv (conformance/plot_soak_trace.py draws it).
+// DIR/worst_<family>_<level>.csv (conformance/plot_soak_trace.py draws it) with its geometry every
+// 10 steps in DIR/worst_<family>_<level>_geometry.json (conformance/plot_soak_episode.py renders
+// the cell at the judge's worst step and around it).
 // Exit status: 0 when no episode violated silently (and, with --fail-on violations, none violated
 // at all), 3 otherwise, 1 on errors, 2 on bad arguments.
 #include <algorithm>
@@ -185,7 +187,39 @@ Scenario make_scenario(const Cell& cell, const Job& j, double seconds, double& m
   }
 }
 
-Outcome run_job(const CellFile& cf, const Job& j, double seconds, std::ostream* trace = nullptr) {
+// The geometry of one step for the episode images (conformance/plot_soak_episode.py): every
+// collision capsule of both arms in the world, both TCPs, the held objects' and the free objects'
+// world vertices (the free ones only where they move: a moving scene).
+json geometry_frame(const Episode& e, const sem::Scene& scene, bool objects) {
+  json caps = json::array(), tcp = json::array(), held = json::array(), objs = json::object();
+  for (const CollisionBody& b : e.bodies()) {
+    const Data& d = e.plant().data(b.arm);
+    const Vec3 pa = d.R[static_cast<std::size_t>(b.link)] * b.shape.a + d.p[static_cast<std::size_t>(b.link)];
+    const Vec3 pb = d.R[static_cast<std::size_t>(b.link)] * b.shape.b + d.p[static_cast<std::size_t>(b.link)];
+    caps.push_back({b.arm, pa.x(), pa.y(), pa.z(), pb.x(), pb.y(), pb.z(), b.shape.radius});
+  }
+  const auto verts = [](const geometry::ConvexPolytope& shape, const Iso3& T) {
+    json v = json::array();
+    for (int k = 0; k < shape.num_vertices(); ++k) {
+      const Vec3 p = T * shape.vertex(k);
+      v.push_back({p.x(), p.y(), p.z()});
+    }
+    return v;
+  };
+  for (int a = 0; a < 2; ++a) {
+    const Iso3 T = e.plant().tcp_pose(a);
+    tcp.push_back({T.translation().x(), T.translation().y(), T.translation().z()});
+    for (const sem::Grasp& g : scene.grasps)
+      if (g.arm == a) held.push_back({{"arm", a}, {"id", scene.objects[static_cast<std::size_t>(g.object)].id},
+                                      {"vertices", verts(scene.objects[static_cast<std::size_t>(g.object)].shape, T * g.tcp_T_object)}});
+  }
+  if (objects)
+    for (std::size_t i = 0; i < scene.objects.size(); ++i)
+      if (scene.holder_of(static_cast<int>(i)) < 0) objs[scene.objects[i].id] = verts(scene.objects[i].shape, scene.objects[i].pose);
+  return {{"t_s", e.step_index() * 0.002}, {"capsules", caps}, {"tcp", tcp}, {"held", held}, {"objects", objs}};
+}
+
+Outcome run_job(const CellFile& cf, const Job& j, double seconds, std::ostream* trace = nullptr, json* frames = nullptr) {
   Outcome o;
   o.job = j;
   try {
@@ -194,8 +228,14 @@ Outcome run_job(const CellFile& cf, const Job& j, double seconds, std::ostream* 
     o.name = sc.name;
     Episode e(cf, sc, j.level, FilterMode::kSem, max_age);
     const bool moving = !sc.moving_objects.empty();
+    if (frames) {  // the episode images: the static scene once, then a frame every 10 steps
+      (*frames)["name"] = sc.name;
+      (*frames)["objects"] = geometry_frame(e, sc.scene, true)["objects"];
+      (*frames)["frames"] = json::array();
+    }
     while (!e.done()) {
       if (moving) e.publish_scene(sc.scene_at(e.step_index() * 0.002));  // a new scene every step
+      if (frames && e.step_index() % 10 == 0) (*frames)["frames"].push_back(geometry_frame(e, sc.scene_at(e.step_index() * 0.002), moving));
       e.step();
     }
     e.run_judge();
@@ -203,11 +243,27 @@ Outcome run_job(const CellFile& cf, const Job& j, double seconds, std::ostream* 
     if (trace) e.write_judge_trace(*trace);
     const judge::Report& r = e.judge_report();
     double worst = 0.0;
+    int worst_step = -1;
     for (const judge::ConstraintStats& c : r.constraints)
       if (c.violating_steps > 0 && c.min_value < worst) {
         worst = c.min_value;
+        worst_step = c.min_step;
         o.worst = c.name;
       }
+    if (frames) {
+      // no violation: the step of the smallest clearance (C_self, C_env, C_sem)
+      if (worst_step < 0) {
+        double m = std::numeric_limits<double>::infinity();
+        for (const judge::ConstraintStats& c : r.constraints)
+          if (c.category > 0 && c.min_value < m) {
+            m = c.min_value;
+            worst_step = c.min_step;
+            o.worst = c.name;
+            worst = c.min_value;
+          }
+      }
+      (*frames)["worst"] = {{"constraint", o.worst}, {"value", worst}, {"step", worst_step}, {"t_s", worst_step * 0.002}};
+    }
   } catch (const std::exception& ex) {
     o.error = ex.what();
   }
@@ -357,8 +413,13 @@ int main(int argc, char** argv) {
           std::ofstream tf(file);
           if (!tf) throw Error(ErrorCode::kIo, "cannot write " + file);
           tf << "# " << results[static_cast<std::size_t>(f.worst_index)].name << '\n';
-          run_job(cf, todo[static_cast<std::size_t>(f.worst_index)], seconds, &tf);
+          json frames;
+          run_job(cf, todo[static_cast<std::size_t>(f.worst_index)], seconds, &tf, &frames);
           trace_files.push_back(file);
+          const std::string gfile = file.substr(0, file.size() - 4) + "_geometry.json";
+          std::ofstream gf(gfile);
+          if (!gf) throw Error(ErrorCode::kIo, "cannot write " + gfile);
+          gf << frames.dump() << '\n';
         }
     json fj = json::array();
     std::ostringstream md;
