@@ -712,7 +712,9 @@ sem::Scene Scenario::scene_at(double t_s) const {
   for (const MovingObject& m : moving_objects) {
     if (m.object < 0 || m.object >= static_cast<int>(sc.objects.size())) continue;
     const double t = std::clamp(t_s, m.start_s, std::max(m.start_s, m.stop_s)) - m.start_s;
-    sc.objects[static_cast<std::size_t>(m.object)].pose.translation() += t * m.velocity;
+    sem::SceneObject& o = sc.objects[static_cast<std::size_t>(m.object)];
+    o.pose.translation() += t * m.velocity;
+    o.velocity = t_s >= m.start_s && t_s < m.stop_s ? m.velocity : Vec3::Zero();  // what a tracker would report
   }
   return sc;
 }

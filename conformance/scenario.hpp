@@ -94,7 +94,8 @@ struct Scenario {
   std::uint64_t seed = 0;   // random episodes: the seed; Table 4: 0
   std::vector<NominalFault> nominal_faults;  // none by default
   std::vector<MovingObject> moving_objects;  // none by default: the scene is static
-  // The ground-truth scene at time t [s]: `scene` with every moving object displaced. Allocates.
+  // The ground-truth scene at time t [s]: `scene` with every moving object displaced and, while it
+  // moves, its velocity set (what a tracking perception side reports). Allocates.
   semantics::Scene scene_at(double t_s) const;
 };
 

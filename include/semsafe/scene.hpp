@@ -92,7 +92,13 @@ struct SceneObject {
   geometry::ConvexPolytope shape;      // in the object frame [m]
   Vec3 up_axis = Vec3::UnitZ();        // unit, object frame: the axis keep_upright keeps near world +z
   double mass_kg = 0.0;                // 0 = unknown (used by momentum limits when held)
+  // A free object's translational velocity (world frame, m/s; the perception side's estimate;
+  // |v| ≤ kMaxObjectSpeed). Its keep_out / not_above rows then treat the region as moving: the
+  // region is placed where it is now (pose + v · scene age) and its motion enters the rows'
+  // rate. Ignored for a held object (it moves with the holder). JSON: "velocity_mps": [x, y, z].
+  Vec3 velocity = Vec3::Zero();
 };
+inline constexpr double kMaxObjectSpeed = 5.0;  // [m/s]
 
 // Arm `arm` (index into Scene::arms / the cell's robots) holds object `object` (index into
 // Scene::objects) rigidly: world_T_object = world_T_tcp(arm) · tcp_T_object.

@@ -50,6 +50,7 @@ struct CompiledObject {
   geometry::ConvexPolytope shape;
   Vec3 up_axis = Vec3::UnitZ();    // unit; world frame (free) or TCP frame (held)
   double mass_kg = 0.0;            // 0 = unknown
+  Vec3 velocity = Vec3::Zero();    // a free object's translational velocity [m/s, world] (held: 0)
   // Axis-aligned world bounding box of a FREE object's polytope (for not_above footprints and
   // culling); for held objects it is the box at scene time (informational).
   Vec3 aabb_min = Vec3::Zero(), aabb_max = Vec3::Zero();

@@ -28,7 +28,7 @@ using detail::arm_count;
 void SemanticRowBuilder::distance_row(const BarrierContext& ctx, const geometry::DistanceResult& r, const geometry::DistanceResult* r_eps,
                                       int arm_index, int link, double radius_b, double margin, const char* rule_name, const char* detail,
                                       RowEmitter& out, BarrierCategory category, int region_arm, const Vec3* region_point,
-                                      const Vec3* region_point_eps, double extra, double extra_rate) noexcept {
+                                      const Vec3* region_point_eps, double extra, double extra_rate, const Vec3* region_velocity) noexcept {
   if (!r.ok()) return;
   const BarrierParams& s = out.params();
   const double h = r.distance - margin;  // against the rule's own margin: what the diagnostics report
@@ -59,7 +59,9 @@ void SemanticRowBuilder::distance_row(const BarrierContext& ctx, const geometry:
   // vertices, the same for a rule's region and a held object's obstacle or table rows) and the
   // tightening `extra` (growing at extra_rate: the boundary moves towards the subject, ḣ_row =
   // ḣ − extra_rate); diagnostics report h
-  out.emit(row, category, h - extra - s.semantic_robustness_m, -extra_rate, bias, *ctx.qd);
+  // a free region moving at v (a sliding object): ḣ = n·(v_b − v), n from the region to the subject
+  const double region_rate = region_velocity ? r.normal.dot(*region_velocity) : 0.0;
+  out.emit(row, category, h - extra - s.semantic_robustness_m, -extra_rate - region_rate, bias, *ctx.qd);
 }
 
 // A weighted sum of point velocities s = Σ wᵢ v(pᵢ) (a TCP or elbow speed: one point, w = 1; an
@@ -223,7 +225,8 @@ void SemanticRowBuilder::held_table_rows(const BarrierContext& ctx, const sem::C
 }
 
 bool SemanticRowBuilder::build(const BarrierContext& ctx, const sem::CompiledScene& scene, double stale_fraction, double stale_rate,
-                               const sem::StalePolicy& policy, RowEmitter& out) noexcept {
+                               const sem::StalePolicy& policy, RowEmitter& out, double scene_age_s) noexcept {
+  scene_age_ = std::isfinite(scene_age_s) ? std::clamp(scene_age_s, 0.0, kMaxExtrapolation) : 0.0;
   const double f = std::isfinite(stale_fraction) ? std::clamp(stale_fraction, 0.0, 1.0) : 1.0;
   const double fr = f < 1.0 && std::isfinite(stale_rate) ? std::max(0.0, stale_rate) : 0.0;
   tight_ = Tightening{};

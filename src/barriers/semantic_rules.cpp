@@ -137,9 +137,19 @@ void SemanticRowBuilder::region_rows(const BarrierContext& ctx, const sem::Compi
       centroid_eps = region_world_eps_.centroid();
       if (!keep_out) prism_eps = make_prism(centroid_eps - ext, centroid_eps + ext);
     }
+  } else if (obj->velocity != Vec3::Zero()) {
+    // a free object sliding at v: where it is now (captured scene_age_ ago), and moving
+    const Vec3 shift = scene_age_ * obj->velocity;
+    if (keep_out) {
+      region_world_ = obj->shape.transformed(Mat3::Identity(), shift);
+      region = region_eps = &region_world_;
+    } else {
+      prism = prism_eps = make_prism(obj->aabb_min + shift, obj->aabb_max + shift);
+    }
   } else if (!keep_out) {
     prism = prism_eps = make_prism(obj->aabb_min, obj->aabb_max);
   }
+  const Vec3* region_velocity = !moving && obj->velocity != Vec3::Zero() ? &obj->velocity : nullptr;
   const auto query = [&](const auto& shape, bool at_eps) {
     return keep_out ? geometry::distance(at_eps ? *region_eps : *region, shape) : geometry::distance(at_eps ? prism_eps : prism, shape);
   };
@@ -148,7 +158,7 @@ void SemanticRowBuilder::region_rows(const BarrierContext& ctx, const sem::Compi
   const Vec3* rp_eps = moving && !keep_out ? &centroid_eps : nullptr;
   const auto row = [&](const geometry::DistanceResult& r, const geometry::DistanceResult* re, int link, double radius, const char* detail) {
     distance_row(ctx, r, re, arm, link, radius, margin, rname, detail, out, BarrierCategory::kSemantic, region_arm, rp, rp_eps, tight_.margin,
-                 tight_.margin_rate);
+                 tight_.margin_rate, region_velocity);
   };
   if (held_subject) {
     geometry::DistanceResult re;

@@ -132,7 +132,7 @@ bool CellFilter::Impl::build_rows() noexcept {
       fraction = ramp > 0.0 ? std::min(1.0, static_cast<double>(stale_steps) * s.period_s / ramp) : 1.0;
       rate = ramp > 0.0 && fraction < 1.0 ? 1.0 / ramp : 0.0;
     }
-    if (scene) diag.reduced_mode = semantic.build(ctx, *scene, fraction, rate, stale_policy, out);
+    if (scene) diag.reduced_mode = semantic.build(ctx, *scene, fraction, rate, stale_policy, out, scene_buffer->age_s());
   }
   diag.semantic_rows = out.semantic_rows();
   diag.semantic_rows_dropped = out.semantic_rows_dropped();

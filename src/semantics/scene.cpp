@@ -271,7 +271,7 @@ Scene parse_scene_json(const json& root, const SceneLimits& limits, const JsonCt
 
   for (std::size_t i = 0; i < oj.size(); ++i) {
     const std::string p = idx("$.objects", i);
-    c.only(oj[i], p, {"id", "label", "attributes", "pose", "polyhedron", "up_axis", "mass_kg", "notes"});
+    c.only(oj[i], p, {"id", "label", "attributes", "pose", "polyhedron", "up_axis", "mass_kg", "velocity_mps", "notes"});
     c.notes(oj[i], p);
     SceneObject o;
     o.id = c.str(c.req(oj[i], p, "id"), p + ".id");
@@ -304,6 +304,10 @@ Scene parse_scene_json(const json& root, const SceneLimits& limits, const JsonCt
       o.up_axis = u.normalized();
     }
     if (oj[i].contains("mass_kg")) o.mass_kg = c.num_in(oj[i]["mass_kg"], p + ".mass_kg", 0.0, 1000.0);
+    if (oj[i].contains("velocity_mps")) {
+      o.velocity = c.vec3(oj[i]["velocity_mps"], p + ".velocity_mps");
+      if (!(o.velocity.norm() <= kMaxObjectSpeed)) c.fail(p + ".velocity_mps", "speed above " + std::to_string(kMaxObjectSpeed) + " m/s");
+    }
     s.objects.push_back(std::move(o));
   }
 
@@ -364,6 +368,8 @@ void validate_scene(const Scene& s, const SceneLimits& limits) {
     if (!o.up_axis.allFinite() || std::abs(o.up_axis.norm() - 1.0) > 1e-9)
       fail(ErrorCode::kInvalidArgument, p + ".up_axis", "must be a unit vector");
     if (!std::isfinite(o.mass_kg) || o.mass_kg < 0) fail(ErrorCode::kInvalidArgument, p + ".mass_kg", "must be finite and ≥ 0");
+    if (!o.velocity.allFinite()) fail(ErrorCode::kNotFinite, p + ".velocity", "not finite");
+    if (o.velocity.norm() > kMaxObjectSpeed) fail(ErrorCode::kInvalidArgument, p + ".velocity", "speed above 5 m/s");
     if (o.attributes.bits >> kNumAttributes) fail(ErrorCode::kInvalidArgument, p + ".attributes", "unknown attribute bit");
   }
   for (std::size_t i = 0; i < s.grasps.size(); ++i) {
@@ -405,6 +411,7 @@ std::string to_json(const Scene& s) {
     oj["polyhedron"] = {{"vertices", verts}};
     oj["up_axis"] = {o.up_axis.x(), o.up_axis.y(), o.up_axis.z()};
     if (o.mass_kg > 0) oj["mass_kg"] = o.mass_kg;
+    if (o.velocity != Vec3::Zero()) oj["velocity_mps"] = {o.velocity.x(), o.velocity.y(), o.velocity.z()};
     root["objects"].push_back(oj);
   }
   if (!s.grasps.empty()) {

@@ -105,6 +105,7 @@ void compile_scene(const Scene& scene, const MergedRules& rules, double stamp_s,
     o.attributes = so.attributes;
     o.mass_kg = so.mass_kg;
     o.held_by = scene.holder_of(static_cast<int>(i));
+    o.velocity = o.held_by >= 0 ? Vec3::Zero() : so.velocity;
     Iso3 place = so.pose;
     if (o.held_by >= 0)
       for (const Grasp& g : scene.grasps)

@@ -952,6 +952,67 @@ TEST(SemanticRows, ARegionHeldByTheOtherArmMovesWithIt) {
   }
 }
 
+// A free object sliding at v (the perception side's velocity estimate): its keep_out / not_above
+// rows place it where it is now (pose + v · scene age) and carry its motion in their rate. Against
+// two filters fed the object already moved (v · age, and v · age + v ε) at rest: the same h, and
+// b − b_rest + γ (h − h_rest) = −ḣ_object, the finite difference of h along the object's motion.
+TEST(SemanticRows, ASlidingObjectIsWhereItIsNowAndItsMotionIsInTheRate) {
+  using namespace semsafe;
+  using namespace semsafe::semantics;
+  const Cell& c = cell();
+  const Scene base = load_scene_file(semsafe::testing::model_path("scenes/table4_electronics.json"), SceneLimits::for_cell(c));
+  int laptop = -1;
+  for (std::size_t i = 0; i < base.objects.size(); ++i)
+    if (base.objects[i].id == "laptop") laptop = static_cast<int>(i);
+  ASSERT_GE(laptop, 0);
+  const std::vector<SourcedRules> sources{{RuleSource::kBuiltIn, "builtin", builtin_rules(base)}};
+  const MergedRules merged = merge_rules(sources, base);
+  const double age = 0.2, eps = 1e-6;
+  std::mt19937 rng(31);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  const FilterSettings fs = exact_row_settings();
+  const double gamma = fs.class_k[static_cast<std::size_t>(BarrierCategory::kSemantic)].gamma;
+  int checked = 0;
+  double worst_h = 0.0, worst_rate = 0.0;
+  for (int trial = 0; trial < 20; ++trial) {
+    const Vec3 v(0.4 * u(rng), 0.4 * u(rng), 0.0);
+    Scene moving = base, at = base, ahead = base;
+    moving.objects[static_cast<std::size_t>(laptop)].velocity = v;
+    at.objects[static_cast<std::size_t>(laptop)].pose.translation() += age * v;
+    ahead.objects[static_cast<std::size_t>(laptop)].pose.translation() += (age + eps) * v;
+    SceneBuffer bm(SceneCapacity{}, 1e9), ba(SceneCapacity{}, 1e9), bh(SceneCapacity{}, 1e9);
+    CellFilter fm(c, FilterLevel::kVelocity, fs), fa(c, FilterLevel::kVelocity, fs), fh(c, FilterLevel::kVelocity, fs);
+    fm.attach_scene(&bm);
+    fa.attach_scene(&ba);
+    fh.attach_scene(&bh);
+    Eigen::VectorXd q = home(fm), qd = Eigen::VectorXd::Zero(fm.dof()), cmd(fm.dof());
+    for (int j = 0; j < 6; ++j) q[j] += 0.15 * u(rng);
+    Nominal nom;
+    ba.publish(at, merged);
+    bh.publish(ahead, merged);
+    bm.publish(moving, merged, steady_now_s() - age);  // captured `age` ago, stepped at once
+    ASSERT_EQ(fm.step(q, qd, nom, cmd), StepStatus::kOk);
+    ASSERT_EQ(fa.step(q, qd, nom, cmd), StepStatus::kOk);
+    ASSERT_EQ(fh.step(q, qd, nom, cmd), StepStatus::kOk);
+    ASSERT_EQ(fm.rows().size, fa.rows().size);
+    ASSERT_EQ(fm.rows().size, fh.rows().size);
+    for (int r = 0; r < fm.rows().size; ++r) {
+      const std::string& n = fm.row_name(r);
+      if (n.find(", laptop)") == std::string::npos || n.find("C_sem") != 0) continue;
+      ASSERT_EQ(n, fa.row_name(r));
+      const double h = fm.rows().h[r], h_rest = fa.rows().h[r];
+      const double rate_fd = (fh.rows().h[r] - h_rest) / eps;
+      worst_h = std::max(worst_h, std::abs(h - h_rest));
+      worst_rate = std::max(worst_rate, std::abs(fm.rows().b[r] - fa.rows().b[r] + gamma * (h - h_rest) + rate_fd));
+      ++checked;
+    }
+  }
+  std::printf("sliding laptop: %d rows, |h − h(moved)| ≤ %.2e m, |rate − FD| ≤ %.2e m/s\n", checked, worst_h, worst_rate);
+  EXPECT_GT(checked, 40);
+  EXPECT_LT(worst_h, 2e-4 * 0.4);  // the scene's age grows by well under 0.2 ms between publish and step
+  EXPECT_LT(worst_rate, 1e-4);     // the normal there, 0.1 mm from where the finite difference takes it
+}
+
 // A held object against a capsule near it: the capsule's two end rows (against the separating
 // plane through the held object's witness) have the pair's distance as their smaller value, and
 // the pair's rate lies between theirs (velocity level), as for the obstacles' end rows.

@@ -113,6 +113,14 @@ TEST(Scene, RejectsBadInputWithJsonPaths) {
                {"$.objects[0].attributes[1]", "unknown attribute \"explosive\"", "vocabulary"});
   expect_error(parse(one_object(cube_object("a") + "," + cube_object("b") + "," + cube_object("a"))), {"$.objects[2].id", "duplicate object id"});
   expect_error(parse(one_object(cube_object("bad id!"))), {"$.objects[0].id", "invalid id"});
+  // a sliding object's velocity: at most 5 m/s; it round-trips through to_json
+  expect_error(parse(one_object(cube_object("box", R"(, "velocity_mps": [4, 4, 0])"))), {"$.objects[0].velocity_mps", "speed above"});
+  expect_error(parse(one_object(cube_object("box", R"(, "velocity_mps": [1, 0])"))), {"$.objects[0].velocity_mps"});
+  {
+    const Scene sc = parse_scene(one_object(cube_object("box", R"(, "velocity_mps": [0.25, -0.5, 0])")), lim, "t.json");
+    EXPECT_EQ(sc.objects[0].velocity, Vec3(0.25, -0.5, 0.0));
+    EXPECT_EQ(parse_scene(to_json(sc), lim, "again.json").objects[0].velocity, Vec3(0.25, -0.5, 0.0));
+  }
   expect_error(parse(one_object(R"({"id": "x", "polyhedron": )" + kCube + "}")), {"$.objects[0].pose", "only held objects"});
   // Non-finite numbers: JSON cannot spell NaN or Inf; a literal that overflows a double is
   // reported by the JSON reader itself (before a path exists), with the literal.

@@ -165,8 +165,11 @@ class SemanticRowBuilder {
   // `stale_rate` [1/s] (the ramp): the rows enforce the tightened bounds with the tightening's rate,
   // while every row's h (the diagnostics) stays measured against the rule's own margin and limits.
   // Returns whether some arm ran under its reduced limit set.
+  // `scene_age_s`: how long ago the scene was captured; a free object with a velocity is placed
+  // where it is now (pose + v · age, the age clamped to [0, kMaxExtrapolation]).
   bool build(const BarrierContext& ctx, const semantics::CompiledScene& scene, double stale_fraction, double stale_rate,
-             const semantics::StalePolicy& policy, RowEmitter& out) noexcept;
+             const semantics::StalePolicy& policy, RowEmitter& out, double scene_age_s = 0.0) noexcept;
+  static constexpr double kMaxExtrapolation = 0.5;  // [s]
 
  private:
   struct WeightedPoint {
@@ -181,6 +184,7 @@ class SemanticRowBuilder {
     double reduced = 0.0, reduced_rate = 0.0;  // the share of the way from the normal to the reduced limits
   };
   Tightening tight_;
+  double scene_age_ = 0.0;  // [s], clamped
   // One distance row: r's side b is a material point of `arm`'s `link` (radius_b off its witness);
   // side a is fixed in the world, or — region_arm ≥ 0 — moves with that arm's TCP link (a rule's
   // region around an object another arm holds) with the velocity of its witness, or of
@@ -190,7 +194,8 @@ class SemanticRowBuilder {
   void distance_row(const BarrierContext& ctx, const geometry::DistanceResult& r, const geometry::DistanceResult* r_eps, int arm,
                     int link, double radius_b, double margin, const char* rule_name, const char* detail, RowEmitter& out,
                     BarrierCategory category = BarrierCategory::kSemantic, int region_arm = -1, const Vec3* region_point = nullptr,
-                    const Vec3* region_point_eps = nullptr, double extra = 0.0, double extra_rate = 0.0) noexcept;
+                    const Vec3* region_point_eps = nullptr, double extra = 0.0, double extra_rate = 0.0,
+                    const Vec3* region_velocity = nullptr) noexcept;
   // C_env (static obstacles) and C_self (the other arms' bodies and held objects, the own arm's
   // distant links) rows of every held object.
   void held_body_rows(const BarrierContext& ctx, const semantics::CompiledScene& scene, RowEmitter& out) noexcept;
