@@ -26,6 +26,8 @@
 // DIR/worst_<family>_<level>.csv (conformance/plot_soak_trace.py draws it) with its geometry every
 // 10 steps in DIR/worst_<family>_<level>_geometry.json (conformance/plot_soak_episode.py renders
 // the cell at the judge's worst step and around it).
+// stale_scene and moving_object depend on the wall clock (when the scene goes stale; the scene's
+// age by which a moving object is extrapolated), so their episodes reproduce only approximately.
 // Exit status: 0 when no episode violated silently (and, with --fail-on violations, none violated
 // at all), 3 otherwise, 1 on errors, 2 on bad arguments.
 #include <algorithm>
@@ -402,7 +404,8 @@ int main(int argc, char** argv) {
       eps.push_back(je);
     }
     std::filesystem::create_directories(out_dir);
-    // the worst episode of each family and level, replayed (deterministic) with a per-step trace
+    // the worst episode of each family and level, replayed with a per-step trace (exactly, except
+    // stale_scene and moving_object: their scene ages run on the wall clock, so a replay may differ)
     std::vector<std::string> trace_files;
     if (traces)
       for (int l = 0; l < 2; ++l)
