@@ -956,6 +956,9 @@ TEST(SemanticRows, ARegionHeldByTheOtherArmMovesWithIt) {
 // rows place it where it is now (pose + v · scene age) and carry its motion in their rate. Against
 // two filters fed the object already moved (v · age, and v · age + v ε) at rest: the same h, and
 // b − b_rest + γ (h − h_rest) = −ḣ_object, the finite difference of h along the object's motion.
+// The scene's age runs on the wall clock: it grows by δ between the publication and the step
+// (measured), which moves the object by v δ — the tolerances are that motion (and, for the rate,
+// the normal's turn over it), so the test holds under sanitizers and load alike.
 TEST(SemanticRows, ASlidingObjectIsWhereItIsNowAndItsMotionIsInTheRate) {
   using namespace semsafe;
   using namespace semsafe::semantics;
@@ -973,7 +976,7 @@ TEST(SemanticRows, ASlidingObjectIsWhereItIsNowAndItsMotionIsInTheRate) {
   const FilterSettings fs = exact_row_settings();
   const double gamma = fs.class_k[static_cast<std::size_t>(BarrierCategory::kSemantic)].gamma;
   int checked = 0;
-  double worst_h = 0.0, worst_rate = 0.0;
+  double worst_h = 0.0, worst_rate = 0.0, worst_excess = -1.0;
   for (int trial = 0; trial < 20; ++trial) {
     const Vec3 v(0.4 * u(rng), 0.4 * u(rng), 0.0);
     Scene moving = base, at = base, ahead = base;
@@ -990,8 +993,11 @@ TEST(SemanticRows, ASlidingObjectIsWhereItIsNowAndItsMotionIsInTheRate) {
     Nominal nom;
     ba.publish(at, merged);
     bh.publish(ahead, merged);
-    bm.publish(moving, merged, steady_now_s() - age);  // captured `age` ago, stepped at once
+    const double t0 = steady_now_s();
+    bm.publish(moving, merged, t0 - age);  // captured `age` ago, stepped at once
     ASSERT_EQ(fm.step(q, qd, nom, cmd), StepStatus::kOk);
+    const double drift = v.norm() * (steady_now_s() - t0);  // how far the object moved meanwhile [m]
+    const double tol_h = drift + 1e-9, tol_rate = 1e-5 + 10.0 * drift;
     ASSERT_EQ(fa.step(q, qd, nom, cmd), StepStatus::kOk);
     ASSERT_EQ(fh.step(q, qd, nom, cmd), StepStatus::kOk);
     ASSERT_EQ(fm.rows().size, fa.rows().size);
@@ -1002,15 +1008,17 @@ TEST(SemanticRows, ASlidingObjectIsWhereItIsNowAndItsMotionIsInTheRate) {
       ASSERT_EQ(n, fa.row_name(r));
       const double h = fm.rows().h[r], h_rest = fa.rows().h[r];
       const double rate_fd = (fh.rows().h[r] - h_rest) / eps;
-      worst_h = std::max(worst_h, std::abs(h - h_rest));
-      worst_rate = std::max(worst_rate, std::abs(fm.rows().b[r] - fa.rows().b[r] + gamma * (h - h_rest) + rate_fd));
+      const double err_h = std::abs(h - h_rest), err_rate = std::abs(fm.rows().b[r] - fa.rows().b[r] + gamma * (h - h_rest) + rate_fd);
+      worst_h = std::max(worst_h, err_h);
+      worst_rate = std::max(worst_rate, err_rate);
+      worst_excess = std::max({worst_excess, err_h / tol_h, err_rate / tol_rate});
       ++checked;
     }
   }
-  std::printf("sliding laptop: %d rows, |h − h(moved)| ≤ %.2e m, |rate − FD| ≤ %.2e m/s\n", checked, worst_h, worst_rate);
+  std::printf("sliding laptop: %d rows, |h − h(moved)| ≤ %.2e m, |rate − FD| ≤ %.2e m/s, worst error / tolerance %.2f\n", checked, worst_h,
+              worst_rate, worst_excess);
   EXPECT_GT(checked, 40);
-  EXPECT_LT(worst_h, 2e-4 * 0.4);  // the scene's age grows by well under 0.2 ms between publish and step
-  EXPECT_LT(worst_rate, 1e-4);     // the normal there, 0.1 mm from where the finite difference takes it
+  EXPECT_LE(worst_excess, 1.0);
 }
 
 // A held object against a capsule near it: the capsule's two end rows (against the separating
