@@ -128,6 +128,27 @@ bool SemanticRowBuilder::ur_limit_rows(const BarrierContext& ctx, const sem::Com
   const sem::ActiveLimits lim = sem::active_limits(scene.limits, out.params().reduced_mode, tcps);
   // a stale scene moves the limits the share tight_.reduced of the way to the reduced set
   const sem::ActiveLimits lim_r = tight_.reduced > 0.0 ? sem::active_limits(scene.limits, true, tcps) : lim;
+  // the rule's bound n (normal set, or the reduced one in force without the stale policy), the
+  // bound enforced (blended towards the reduced r and scaled) and its rate
+  struct Bound {
+    double rule = std::numeric_limits<double>::infinity(), allow = std::numeric_limits<double>::infinity(), rate = 0.0;
+  };
+  const auto bound = [&](double n, double r) {
+    Bound b;
+    r = std::min(n, r);
+    if (!std::isfinite(n) && !std::isfinite(r)) return b;
+    if (!std::isfinite(n)) {  // no normal bound to blend from: the reduced one at once
+      b.rule = r;
+      b.allow = r * tight_.scale;
+      b.rate = r * tight_.scale_rate;
+      return b;
+    }
+    const double v = n + tight_.reduced * (r - n), v_rate = tight_.reduced_rate * (r - n);
+    b.rule = n;
+    b.allow = v * tight_.scale;
+    b.rate = v_rate * tight_.scale + v * tight_.scale_rate;
+    return b;
+  };
   bool any_reduced = false;
   for (int a = 0; a < narms; ++a) {
     const sem::LimitSet& L = lim.arm[static_cast<std::size_t>(a)];
@@ -135,27 +156,6 @@ bool SemanticRowBuilder::ur_limit_rows(const BarrierContext& ctx, const sem::Com
     any_reduced = any_reduced || lim.reduced[static_cast<std::size_t>(a)] || tight_.reduced > 0.0;
     const ArmContext& aw = ctx.arms[static_cast<std::size_t>(a)];
     const double inv_sqrt3 = 1.0 / std::sqrt(3.0);
-    // the rule's bound n (normal set, or the reduced one in force without the stale policy), the
-    // bound enforced (blended towards the reduced r and scaled) and its rate
-    struct Bound {
-      double rule = std::numeric_limits<double>::infinity(), allow = std::numeric_limits<double>::infinity(), rate = 0.0;
-    };
-    const auto bound = [&](double n, double r) {
-      Bound b;
-      r = std::min(n, r);
-      if (!std::isfinite(n) && !std::isfinite(r)) return b;
-      if (!std::isfinite(n)) {  // no normal bound to blend from: the reduced one at once
-        b.rule = r;
-        b.allow = r * tight_.scale;
-        b.rate = r * tight_.scale_rate;
-        return b;
-      }
-      const double v = n + tight_.reduced * (r - n), v_rate = tight_.reduced_rate * (r - n);
-      b.rule = n;
-      b.allow = v * tight_.scale;
-      b.rate = v_rate * tight_.scale + v * tight_.scale_rate;
-      return b;
-    };
     const Bound tcp = bound(L.tcp_speed_mps, R.tcp_speed_mps), elbow = bound(L.elbow_speed_mps, R.elbow_speed_mps),
                 mom = bound(L.momentum_kgmps, R.momentum_kgmps);
     if (std::isfinite(tcp.allow)) {

@@ -121,7 +121,8 @@ bool CellFilter::Impl::build_rows() noexcept {
   diag.scene_sequence = 0;
   if (scene_buffer) {
     const semantics::CompiledScene* scene = scene_buffer->acquire();
-    diag.scene_stale = scene_buffer->is_stale();
+    const double now = semantics::steady_now_s();  // one clock reading for staleness and the scene's age
+    diag.scene_stale = scene_buffer->is_stale(now);
     diag.scene_sequence = scene ? scene->sequence : 0;
     // the stale policy phases in over ramp_s of control time (counted in steps: deterministic,
     // whatever the wall clock does), its rate entering the rows
@@ -132,7 +133,7 @@ bool CellFilter::Impl::build_rows() noexcept {
       fraction = ramp > 0.0 ? std::min(1.0, static_cast<double>(stale_steps) * s.period_s / ramp) : 1.0;
       rate = ramp > 0.0 && fraction < 1.0 ? 1.0 / ramp : 0.0;
     }
-    if (scene) diag.reduced_mode = semantic.build(ctx, *scene, fraction, rate, stale_policy, out, scene_buffer->age_s());
+    if (scene) diag.reduced_mode = semantic.build(ctx, *scene, fraction, rate, stale_policy, out, scene_buffer->age_s(now));
   }
   diag.semantic_rows = out.semantic_rows();
   diag.semantic_rows_dropped = out.semantic_rows_dropped();

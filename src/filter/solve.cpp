@@ -83,31 +83,27 @@ qp::Status CellFilter::Impl::solve_hard(int m) noexcept {
 // rows alone (when one of them is in conflict), so that a semantic rule that tightens at once (a
 // scene gone stale adds its extra margin) is what gives, never the arm's clearance to itself,
 // the other arm or the table — with every soft row weighted alike, the slack of such a conflict
-// spread over the C_self rows and a held cup went 4.6 mm into its own forearm.
+// spread over the C_self rows and a held object went 0.6 mm into its own arm (soak, stale scene).
 qp::Status CellFilter::Impl::solve_soft(int m) noexcept {
   const RowSet& rows = out.rows();
   const auto category = [&](int r) { return rows.category[static_cast<std::size_t>(r)]; };
   const auto near = [&](int r) { return l[r] > -1e-9 || rows.h[r] < s.soft_activation; };
   const qp::ProblemView soft_problem(P, qvec, rows.A.topRows(m), l.head(m), u.head(m), lb, ub, soft_rho.head(m));
+  // one rung: the rows `soft(r)` selects soft, the others hard
+  const auto attempt = [&](const auto& soft_row) {
+    for (int r = 0; r < m; ++r) soft_rho[r] = soft_row(r) ? s.soft_rho : 0.0;
+    const qp::Status status = soft.solve(soft_problem, result);
+    diag.qp_iterations += result.iterations;
+    return status;
+  };
+  const auto semantic = [&](int r) { return category(r) == BarrierCategory::kSemantic; };
+  const auto softenable = [&](int r) { return category(r) != BarrierCategory::kLimit; };
   qp::Status st = qp::Status::kInfeasible;
   bool semantic_near = false;
-  for (int r = 0; r < m && !semantic_near; ++r) semantic_near = category(r) == BarrierCategory::kSemantic && near(r);
-  if (semantic_near) {
-    for (int r = 0; r < m; ++r) soft_rho[r] = category(r) == BarrierCategory::kSemantic ? s.soft_rho : 0.0;
-    st = soft.solve(soft_problem, result);
-    diag.qp_iterations += result.iterations;
-  }
-  if (st == qp::Status::kInfeasible) {
-    for (int r = 0; r < m; ++r) soft_rho[r] = category(r) != BarrierCategory::kLimit && near(r) ? s.soft_rho : 0.0;
-    st = soft.solve(soft_problem, result);
-    diag.qp_iterations += result.iterations;
-  }
-  const auto softenable = [&](int r) { return category(r) != BarrierCategory::kLimit; };
-  if (st == qp::Status::kInfeasible) {  // the conflict involves far rows too: all rows soft
-    for (int r = 0; r < m; ++r) soft_rho[r] = softenable(r) ? s.soft_rho : 0.0;
-    st = soft.solve(soft_problem, result);
-    diag.qp_iterations += result.iterations;
-  }
+  for (int r = 0; r < m && !semantic_near; ++r) semantic_near = semantic(r) && near(r);
+  if (semantic_near) st = attempt(semantic);
+  if (st == qp::Status::kInfeasible) st = attempt([&](int r) { return softenable(r) && near(r); });
+  if (st == qp::Status::kInfeasible) st = attempt(softenable);  // the conflict involves far rows too: all rows soft
   if (st == qp::Status::kSolved) {
     diag.slack_max = result.slack().maxCoeff();
     diag.slack_sum = result.slack().sum();

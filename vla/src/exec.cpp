@@ -60,6 +60,7 @@
 #include <map>
 #include <memory>
 #include <nlohmann/json.hpp>
+#include <sstream>
 #include <string>
 #include <thread>
 #include <vector>
@@ -345,12 +346,9 @@ Truth load_truth(const Plan& P, const Cell& cell, const std::string& scene_path,
   std::vector<std::string> ids = P.env.obstacle_names;
   if (!obstacles.empty() || !scene_path.empty()) {
     ids.clear();
-    std::size_t b = 0;
-    while (b <= obstacles.size() && !obstacles.empty()) {
-      const std::size_t e = std::min(obstacles.find(',', b), obstacles.size());
-      if (e > b) ids.push_back(obstacles.substr(b, e - b));
-      b = e + 1;
-    }
+    std::istringstream list(obstacles);  // "ID,ID,…"
+    for (std::string id; std::getline(list, id, ',');)
+      if (!id.empty()) ids.push_back(id);
   }
   for (const std::string& id : ids) {
     const int o = T.scene.object_index(id);
@@ -742,7 +740,7 @@ json run_dds(const Cell& cell, const std::string& cell_path, Plan& P, Truth trut
   for (int a = 0; a < arms; ++a) tcp[static_cast<std::size_t>(a)] = tcp_of(a);
   std::array<double, 4> node_total{};
   for (std::size_t c = 0; c < 4; ++c) node_total[c] = status.s.h_min_total[c];
-  V.filter_record(node_total);  // the node's own figures beside the judge's
+  V.filter_h_min = node_total;  // the node's own minima beside the judge's (its violations: node_violations)
   json out = result_json(P, R, scene, tcp0, tcp, V, "dds", status.s.level == 1 ? "torque" : "velocity", judged, run_s);
   json nh = json::object(), nv = json::object();
   long node_viol = 0;
