@@ -96,6 +96,7 @@ semsafe_filter_settings_t to_c_settings(const FilterSettings& s, const Environme
                   {"task_force_max_N", s.task_force_max_N, d.task_force_max_N},
                   {"manipulability_min", s.manipulability_min, d.manipulability_min},
                   {"geometric_robustness_m", s.geometric_robustness_m, d.geometric_robustness_m},
+                  {"recovery_gain", s.recovery_gain, d.recovery_gain},
                   {"semantic_tilt_robustness_rad", s.semantic_tilt_robustness_rad, d.semantic_tilt_robustness_rad}};
   for (const auto& f : cpp_only)
     if (!(f.value == f.fallback))

@@ -25,6 +25,8 @@ CellFilter::Impl::Impl(const Cell& c, FilterLevel lv, FilterSettings st, Environ
     throw Error(ErrorCode::kInvalidArgument, "filter: velocity_tracking_time_s must be finite and >= 0");
   if (!(s.geometric_robustness_m >= 0.0) || !std::isfinite(s.geometric_robustness_m))
     throw Error(ErrorCode::kInvalidArgument, "filter: geometric_robustness_m must be finite and >= 0");
+  if (!(s.recovery_gain >= 1.0) || !std::isfinite(s.recovery_gain))
+    throw Error(ErrorCode::kInvalidArgument, "filter: recovery_gain must be finite and >= 1");
   for (const barriers::ArmContext& a : ctx.arms) {
     ArmNominal w;
     w.Pblock = w.Nv = w.S = Eigen::MatrixXd::Zero(a.dof, a.dof);

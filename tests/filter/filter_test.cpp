@@ -478,6 +478,61 @@ TEST(BarrierRows, MatchFiniteDifferencesOfH) {
   }
 }
 
+// Torque level: a row whose second barrier h₂ = ḣ + γ₁h is negative (the state approaches faster
+// than γ₁h: after a jump of the scene, a new rule, a fault) demands ḣ₂ ≥ −recovery_gain·γ₂·h₂, an
+// extended class-K function steeper below zero; rows with h₂ ≥ 0 are untouched. Two filters that
+// differ only in recovery_gain (1 and 10), row by row over fast random states, against h₂ from
+// finite differences of each row's own h: b₁₀ − b₁ = −9 γ₂ min(h₂, 0).
+TEST(TorqueFilter, RowsBelowTheirSecondBarrierRecoverAtTheSteeperGain) {
+  using namespace semsafe;
+  FilterSettings s1;
+  s1.geometric_robustness_m = 0.0;  // the rows' h is then the h of their barrier
+  s1.recovery_gain = 1.0;
+  s1.sampled_data_correction = false;  // its q̈ correction depends on each filter's previous command
+  FilterSettings s10 = s1;
+  s10.recovery_gain = 10.0;
+  const Environment env = semsafe::testing::cell_environment();
+  CellFilter f1(cell(), FilterLevel::kTorque, s1, env), f10(cell(), FilterLevel::kTorque, s10, env),
+      g(cell(), FilterLevel::kTorque, s1, env);
+  std::mt19937 rng(12);
+  Eigen::VectorXd q, qd, tau, cmd(f1.dof());
+  Nominal nom;
+  int below = 0, above = 0;
+  double worst = 0.0;
+  const double dt = 1e-6;
+  for (int trial = 0; trial < 60; ++trial) {
+    random_state(f1, rng, q, qd, tau);
+    qd *= 4.0;  // up to 2 rad/s: some rows approach faster than γ₁h
+    ASSERT_EQ(f1.step(q, qd, nom, cmd), StepStatus::kOk);
+    ASSERT_EQ(f10.step(q, qd, nom, cmd), StepStatus::kOk);
+    ASSERT_EQ(g.step(q + dt * qd, qd, nom, cmd), StepStatus::kOk);
+    const Eigen::VectorXd hp = g.rows().h.head(g.rows().size);
+    ASSERT_EQ(g.step(q - dt * qd, qd, nom, cmd), StepStatus::kOk);
+    const Eigen::VectorXd hm = g.rows().h.head(g.rows().size);
+    const RowSet &R1 = f1.rows(), &R10 = f10.rows();
+    ASSERT_EQ(R1.size, R10.size);
+    ASSERT_EQ(R1.size, static_cast<int>(hp.size()));
+    for (int r = 0; r < R1.size; ++r) {
+      const BarrierCategory c = R1.category[static_cast<std::size_t>(r)];
+      if (c != BarrierCategory::kSelf && c != BarrierCategory::kEnvironment) continue;
+      if (R1.b[r] == -std::numeric_limits<double>::infinity()) continue;  // disabled far-field end row
+      if (std::abs(hp[r] - hm[r]) > 1e-3) continue;                       // a witness feature switched
+      ASSERT_EQ((R1.A.row(r) - R10.A.row(r)).cwiseAbs().maxCoeff(), 0.0) << f1.row_name(r);
+      const ClassK& k = s1.class_k[static_cast<std::size_t>(c)];
+      const double hdot = (hp[r] - hm[r]) / (2 * dt), h2 = hdot + k.gamma1 * R1.h[r];
+      if (std::abs(h2) < 1e-5) continue;  // at the kink: FD cannot tell the side
+      const double expect = -9.0 * k.gamma2 * std::min(h2, 0.0);
+      const double err = std::abs(R10.b[r] - R1.b[r] - expect) / std::max(1.0, std::abs(expect));
+      worst = std::max(worst, err);
+      ++(h2 < 0.0 ? below : above);
+    }
+  }
+  std::printf("recovery gain: %d rows with h2 < 0, %d with h2 >= 0; worst relative |Δb − (−9 γ2 min(h2, 0))| %.2e\n", below, above, worst);
+  EXPECT_GT(below, 20);
+  EXPECT_GT(above, 100);
+  EXPECT_LT(worst, 1e-5);
+}
+
 // Far field: rows whose bounding spheres are far apart use the spheres' distance. Against the
 // same filter with exact queries everywhere (far_field_distance_m = 0), row by row over random
 // states: a far-field row's h is a lower bound of the exact h (never optimistic), a near row is

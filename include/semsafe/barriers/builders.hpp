@@ -80,6 +80,8 @@ double body_reach(const BarrierContext& ctx, const CollisionBody& b) noexcept;
 // Storage for the rows of one step and the rules that turn barrier terms into rows:
 //   velocity: ∂h/∂q · u ≥ −γ h − ḣ_extra
 //   torque:   ∂h/∂q M⁻¹ Γ ≥ −γ₂(ḣ + γ₁h) − γ₁ḣ − bias + ∂h/∂q M⁻¹ nle − ∂h/∂q q̈_corr
+//             with γ₂ × recovery_gain while h₂ = ḣ + γ₁h < 0 (an extended class-K function steeper
+//             below zero: a region that jumped towards the body is met at once, not in 1/γ₂)
 // A builder writes ∂h/∂q into grad() (which is zero on entry and left zero by emit()), then emits.
 // At torque level the M⁻¹ parts are applied to all emitted rows at the end, run by run
 // (map_torque_rows), with every operand in registers.
@@ -108,7 +110,8 @@ class RowEmitter {
       rows_.b[r] = -k.gamma * h - hdot_extra;
     } else {
       const double hdot = grad_.dot(qd) + hdot_extra;
-      rows_.b[r] = -k.gamma2 * (hdot + k.gamma1 * h) - k.gamma1 * hdot - bias;
+      const double h2 = hdot + k.gamma1 * h;
+      rows_.b[r] = -(h2 < 0.0 ? k.gamma2 * params_->recovery_gain : k.gamma2) * h2 - k.gamma1 * hdot - bias;
       to_map_[static_cast<std::size_t>(r)] = 1;
     }
     double* g = grad_.data();

@@ -53,6 +53,13 @@ struct BarrierParams {
   // Torque level: rows closer than this [m] get the exact drift term (witness sliding, normal
   // turning) by a directional difference; farther rows, far from active, keep the point term.
   double exact_drift_distance_m = 0.25;
+  // Torque level: the factor on γ₂ while a row's h₂ = ḣ + γ₁h is negative (≥ 1). h₂ < 0 happens
+  // only after an exogenous jump — a scene object that starts moving towards the body, a rule or
+  // a tightening that appears, a nominal fault — and with γ₂ alone h₂ returns over 1/γ₂ while h
+  // dips below zero (a 0.5 m/s step at 2 cm: −5.7 mm for γ₁ = γ₂ = 10); steeper below zero the
+  // row demands the recovery at once, and past the torque limits the QP says so (slack). Not in
+  // the C ABI settings struct (the default applies there).
+  double recovery_gain = 10.0;
   // C_self / C_env pair rows whose bounding spheres are farther apart than this (plus the margin)
   // use the bounding spheres' distance, a smooth lower bound of the true one (conservative), in
   // place of the exact query; never below exact_drift_distance_m. 0 = exact everywhere [m].
