@@ -84,6 +84,11 @@ set_tests_properties(soak_regression_held_region PROPERTIES LABELS "conformance;
 add_test(NAME soak_regression_stale_self COMMAND $<TARGET_FILE:semsafe-soak> --family stale_scene --seed 1088 --episodes 1
                                   --level velocity --jobs 1 --no-traces --out ${_out}/soak_regression_stale_self --fail-on violations)
 set_tests_properties(soak_regression_stale_self PROPERTIES LABELS "conformance;soak" TIMEOUT 300)
+# The laptop starts sliding at the held cup (torque level): the second barriers jumped below zero
+# and, recovering at γ₂ alone, let the cup 4 mm over the laptop for 188 steps (now recovery_gain).
+add_test(NAME soak_regression_moving_recovery COMMAND $<TARGET_FILE:semsafe-soak> --family moving_object --seed 1026 --episodes 1
+                                  --level torque --jobs 1 --no-traces --out ${_out}/soak_regression_moving_recovery --fail-on violations)
+set_tests_properties(soak_regression_moving_recovery PROPERTIES LABELS "conformance;soak" TIMEOUT 300)
 # The worst-episode images: the soak's geometry frames and both renderers (Debian's python3 with
 # matplotlib, installed by scripts/setup-deps.sh).
 add_test(NAME soak_episode_images COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_soak_images.py $<TARGET_FILE:semsafe-soak>
