@@ -87,7 +87,8 @@ const char* semsafe_status_string(semsafe_status_t status) {
     case SEMSAFE_ERR_INTERNAL: return "SEMSAFE_ERR_INTERNAL: internal error (please report)";
     case SEMSAFE_ERR_OUT_OF_MEMORY: return "SEMSAFE_ERR_OUT_OF_MEMORY: memory allocation failed";
     case SEMSAFE_ERR_WRONG_STATE: return "SEMSAFE_ERR_WRONG_STATE: the call is not valid in the object's current state";
-    case SEMSAFE_STATUS_FORCE_INT32: break;
+    case SEMSAFE_STATUS_FORCE_INT32:
+    case SEMSAFE_STATUS_FORCE_INT32_MIN: break;
   }
   return "SEMSAFE_ERR_UNKNOWN: unknown status code";
 }
@@ -98,7 +99,8 @@ const char* semsafe_category_name(semsafe_category_t category) {
     case SEMSAFE_CATEGORY_SELF: return "C_self";
     case SEMSAFE_CATEGORY_ENVIRONMENT: return "C_env";
     case SEMSAFE_CATEGORY_SEMANTIC: return "C_sem";
-    case SEMSAFE_CATEGORY_FORCE_INT32: break;
+    case SEMSAFE_CATEGORY_FORCE_INT32:
+    case SEMSAFE_CATEGORY_FORCE_INT32_MIN: break;
   }
   return "unknown";
 }

@@ -107,9 +107,11 @@ typedef enum semsafe_status_t {
   SEMSAFE_ERR_INTERNAL = 8,
   SEMSAFE_ERR_OUT_OF_MEMORY = 9,
   SEMSAFE_ERR_WRONG_STATE = 10, /* a call in the wrong order (e.g. row names before any step) */
-  /* Not a status. Keeps every enum of this header 32-bit with every int value representable, so
-   * that an unknown value from a caller is well-defined in C++ too (found by UBSan fuzzing). */
-  SEMSAFE_STATUS_FORCE_INT32 = 0x7fffffff
+  /* Not statuses. The pair keeps every enum of this header 32-bit with every int32 value
+   * representable, negative ones included, so that an unknown value from a caller (say -1) is
+   * well-defined in C++ too and rejected as such (found by UBSan fuzzing). */
+  SEMSAFE_STATUS_FORCE_INT32 = 0x7fffffff,
+  SEMSAFE_STATUS_FORCE_INT32_MIN = -0x7fffffff - 1
 } semsafe_status_t;
 
 /* Library version as MAJOR*10000 + MINOR*100 + PATCH. Thread-safe, [rt]. */
@@ -198,7 +200,8 @@ typedef struct semsafe_filter_t semsafe_filter_t;
 typedef enum semsafe_filter_level_t {
   SEMSAFE_LEVEL_VELOCITY = 0, /* u = q̇ [rad/s] (eqs 20–29) */
   SEMSAFE_LEVEL_TORQUE = 1,   /* u = Γ [N·m]   (eqs 30–33, HOCBF rows) */
-  SEMSAFE_LEVEL_FORCE_INT32 = 0x7fffffff /* not a level (see SEMSAFE_STATUS_FORCE_INT32) */
+  SEMSAFE_LEVEL_FORCE_INT32 = 0x7fffffff, /* not a level (see SEMSAFE_STATUS_FORCE_INT32) */
+  SEMSAFE_LEVEL_FORCE_INT32_MIN = -0x7fffffff - 1
 } semsafe_filter_level_t;
 
 /* Barrier categories (index into semsafe_diagnostics_t.h_min). */
@@ -207,7 +210,8 @@ typedef enum semsafe_category_t {
   SEMSAFE_CATEGORY_SELF = 1,        /* C_self: arm–arm and within-arm collisions */
   SEMSAFE_CATEGORY_ENVIRONMENT = 2, /* C_env: table, obstacles, moving spheres, workspace */
   SEMSAFE_CATEGORY_SEMANTIC = 3,    /* C_sem: semantic rules of an attached scene (semsafe_scene_t) */
-  SEMSAFE_CATEGORY_FORCE_INT32 = 0x7fffffff /* not a category (see SEMSAFE_STATUS_FORCE_INT32) */
+  SEMSAFE_CATEGORY_FORCE_INT32 = 0x7fffffff, /* not a category (see SEMSAFE_STATUS_FORCE_INT32) */
+  SEMSAFE_CATEGORY_FORCE_INT32_MIN = -0x7fffffff - 1
 } semsafe_category_t;
 #define SEMSAFE_CATEGORY_COUNT 4
 /* "C_lim", "C_self", "C_env", "C_sem"; "unknown" otherwise. Thread-safe, [rt]. */
@@ -490,7 +494,8 @@ SEMSAFE_API semsafe_status_t semsafe_scene_set_json(semsafe_scene_t* scene, cons
 typedef enum semsafe_shape_kind_t {
   SEMSAFE_SHAPE_BOX = 0,      /* box of box_size centred on the object origin */
   SEMSAFE_SHAPE_VERTICES = 1, /* convex hull of vertices (x0,y0,z0,x1,...; ≥ 4, ≤ 256 points, ≤ 64 hull vertices) */
-  SEMSAFE_SHAPE_FORCE_INT32 = 0x7fffffff
+  SEMSAFE_SHAPE_FORCE_INT32 = 0x7fffffff,
+  SEMSAFE_SHAPE_FORCE_INT32_MIN = -0x7fffffff - 1
 } semsafe_shape_kind_t;
 
 /* One object. Frozen layout. Pointers are read during the call only. */
@@ -524,14 +529,16 @@ typedef enum semsafe_rule_kind_t {
   SEMSAFE_RULE_NOT_ABOVE = 1,    /* subject outside the prism over the object's footprint + margin_m ∈ [0, 2] */
   SEMSAFE_RULE_KEEP_UPRIGHT = 2, /* held object's up axis within max_tilt_rad of +z; max_tilt_rad ∈ (0, π/2]; subject HELD_OBJECT */
   SEMSAFE_RULE_SPEED_NEAR = 3,   /* subject speed ≤ v_max_mps ∈ [0, 5] within radius_m ∈ (0, 5] of the object */
-  SEMSAFE_RULE_FORCE_INT32 = 0x7fffffff
+  SEMSAFE_RULE_FORCE_INT32 = 0x7fffffff,
+  SEMSAFE_RULE_FORCE_INT32_MIN = -0x7fffffff - 1
 } semsafe_rule_kind_t;
 
 typedef enum semsafe_subject_kind_t {
   SEMSAFE_SUBJECT_TOOL = 0,        /* the arm's TCP and tool collision shapes */
   SEMSAFE_SUBJECT_LINKS = 1,       /* links of the arm: bit j of `links` = link j of its model */
   SEMSAFE_SUBJECT_HELD_OBJECT = 2, /* whatever the arm holds */
-  SEMSAFE_SUBJECT_FORCE_INT32 = 0x7fffffff
+  SEMSAFE_SUBJECT_FORCE_INT32 = 0x7fffffff,
+  SEMSAFE_SUBJECT_FORCE_INT32_MIN = -0x7fffffff - 1
 } semsafe_subject_kind_t;
 
 /* One explicit rule. Parameters a kind does not use are ignored. Frozen layout. */

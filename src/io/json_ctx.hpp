@@ -103,19 +103,14 @@ struct JsonCtx {
   }
 };
 
-// Parses text into JSON; syntax errors become kParse with the byte position.
-inline json parse_text(std::string_view text, const std::string& origin) {
-  try {
-    return json::parse(text.begin(), text.end());
-  } catch (const json::parse_error& e) {
-    throw Error(ErrorCode::kParse, origin + ": $: not valid JSON (" + std::string(e.what()) + ")");
-  } catch (const json::out_of_range& e) {
-    // nlohmann reports a literal that overflows a double (1e999) here, before any path exists.
-    throw Error(ErrorCode::kNotFinite, origin + ": $: a number is not finite (" + std::string(e.what()) + ")");
-  } catch (const json::exception& e) {
-    throw Error(ErrorCode::kParse, origin + ": $: not valid JSON (" + std::string(e.what()) + ")");
-  }
-}
+// Deepest nesting of objects and arrays a document may have (ours need 6).
+inline constexpr std::size_t kMaxJsonDepth = 64;
+
+// Parses text into JSON; syntax errors become kParse with the byte position. Strict where the
+// reader is lenient: a key repeated in one object (which would keep the last value silently: a
+// reviewer reads one margin, the filter enforces another) and nesting deeper than kMaxJsonDepth
+// are kParse errors naming the path.
+json parse_text(std::string_view text, const std::string& origin);
 
 // Reads a whole file; kIo (naming the path) on failure.
 std::string read_text_file(const std::string& path);

@@ -185,6 +185,54 @@ std::size_t invalid_utf8_at(const std::string& s) noexcept {
   return std::string::npos;
 }
 
+// urdfdom's XML reader recurses once per element level: a document nested deep enough overflows
+// the stack (a crash, not an error). Robot descriptions nest about 6 levels (robot, link, visual,
+// geometry, mesh); the reader is given none deeper than this, nor more text than kMaxUrdfBytes.
+constexpr int kMaxUrdfDepth = 64;
+constexpr std::size_t kMaxUrdfBytes = std::size_t{32} << 20;
+
+// The byte offset of the first element nested deeper than max_depth, or npos: one linear pass,
+// no stack. It must never count less than the XML reader (TinyXML under urdfdom) nests: comments
+// end at "-->" as there; any other "<!" or "<?" construct (CDATA, DOCTYPE, processing
+// instructions) ends at its first '>', as TinyXML ends an unknown construct — a processing
+// instruction holding "<a><a>…" is elements to TinyXML past its first '>' (a scan that skipped to
+// "?>" let such a document crash the process). Quoted attribute values may hold '>' and '/', as
+// TinyXML reads them. Malformed text (an unterminated tag) ends the scan: the reader reports it.
+std::size_t too_deep_at(const std::string& x, int max_depth) {
+  constexpr std::size_t npos = std::string::npos;
+  const std::size_t n = x.size();
+  int depth = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    if (x[i] != '<') continue;
+    std::size_t j;
+    if (x.compare(i, 4, "<!--") == 0) {
+      j = x.find("-->", i + 4);
+      if (j != npos) j += 2;
+    } else if (i + 1 < n && (x[i + 1] == '!' || x[i + 1] == '?')) {
+      j = x.find('>', i);
+    } else if (i + 1 < n && x[i + 1] == '/') {
+      --depth;
+      j = x.find('>', i);
+    } else {
+      char quote = 0;
+      for (j = i + 1; j < n; ++j) {
+        const char c = x[j];
+        if (quote != 0) {
+          if (c == quote) quote = 0;
+        } else if (c == '"' || c == '\'') {
+          quote = c;
+        } else if (c == '>') {
+          break;
+        }
+      }
+      if (j < n && x[j - 1] != '/' && ++depth > max_depth) return i;
+    }
+    if (j == npos || j >= n) return npos;
+    i = j;
+  }
+  return npos;
+}
+
 }  // namespace
 
 Model Model::from_urdf_string(const std::string& xml, const UrdfOptions& options) {
@@ -192,7 +240,13 @@ Model Model::from_urdf_string(const std::string& xml, const UrdfOptions& options
     throw Error(ErrorCode::kParse, "urdf: byte " + std::to_string(at) + " is " +
                                        (xml[at] == '\0' ? std::string("a NUL") : std::string("not valid UTF-8")) +
                                        " (URDF text must be UTF-8 without NUL bytes)");
+  if (xml.size() > kMaxUrdfBytes)
+    throw Error(ErrorCode::kCapacity, "urdf: " + std::to_string(xml.size()) + " bytes, more than the " + std::to_string(kMaxUrdfBytes) +
+                                          " a robot description may have");
   if (xml.find("<robot") == std::string::npos) throw Error(ErrorCode::kParse, "urdf: no <robot> element");
+  if (const std::size_t at = too_deep_at(xml, kMaxUrdfDepth); at != std::string::npos)
+    throw Error(ErrorCode::kParse, "urdf: byte " + std::to_string(at) + ": elements nested deeper than " + std::to_string(kMaxUrdfDepth) +
+                                       " levels (robot descriptions need about 6)");
   const urdf::ModelInterfaceSharedPtr urdf = urdf::parseURDF(xml);
   if (!urdf) throw Error(ErrorCode::kParse, "urdf: urdfdom could not parse the document (malformed XML or URDF)");
   urdf::LinkConstSharedPtr root = urdf->getRoot();

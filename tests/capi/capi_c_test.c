@@ -129,6 +129,11 @@ static void test_filter_bad_input(const semsafe_cell_t* cell) {
   CHECK_STATUS(semsafe_filter_create(NULL, SEMSAFE_LEVEL_TORQUE, &s, &env, &f, err, sizeof err), SEMSAFE_ERR_NULL_ARGUMENT);
   CHECK_STATUS(semsafe_filter_create(cell, SEMSAFE_LEVEL_TORQUE, &s, &env, NULL, err, sizeof err), SEMSAFE_ERR_NULL_ARGUMENT);
   CHECK_STATUS(semsafe_filter_create(cell, (semsafe_filter_level_t)7, &s, &env, &f, err, sizeof err), SEMSAFE_ERR_INVALID_ARGUMENT);
+  /* negative enum values are defined too (the C++ side sees a value of the enum type: UBSan checks it) */
+  CHECK_STATUS(semsafe_filter_create(cell, (semsafe_filter_level_t)-1, &s, &env, &f, err, sizeof err), SEMSAFE_ERR_INVALID_ARGUMENT);
+  CHECK(strstr(err, "level -1 is not") != NULL);
+  CHECK(strcmp(semsafe_category_name((semsafe_category_t)-1), "unknown") == 0);
+  CHECK(strstr(semsafe_status_string((semsafe_status_t)-7), "unknown status") != NULL);
   s.struct_size = 8;
   CHECK_STATUS(semsafe_filter_create(cell, SEMSAFE_LEVEL_TORQUE, &s, &env, &f, err, sizeof err), SEMSAFE_ERR_INVALID_ARGUMENT);
   CHECK(strstr(err, "struct_size") != NULL);

@@ -320,6 +320,37 @@ TEST(ModelUrdf, RejectsIllFormedUtf8AndNulBeforeTheParser) {
   expect_error([&] { Model::from_urdf_string(good + "\xE1"); }, "urdf: byte " + std::to_string(good.size()) + " is not valid UTF-8");
 }
 
+// The XML reader recurses per element level: 50 000 levels overflowed the stack (the process
+// died). Depth beyond 64 is refused before the reader runs, at the byte where it happens; what is
+// not an element is not counted (comments, self-closing tags, '>' and '/' in quoted attribute
+// values), and the real model with those still loads unchanged.
+TEST(ModelUrdf, RefusesDeepNestingBeforeTheParser) {
+  const std::string good = slurp(model_path("robots/ur5e.urdf"));
+  const std::size_t at = good.find("<link");
+  ASSERT_NE(at, std::string::npos);
+  auto with = [&](const std::string& text) { return good.substr(0, at) + text + good.substr(at); };
+  std::string deep;
+  for (int k = 0; k < 50000; ++k) deep += "<a>";
+  for (int k = 0; k < 50000; ++k) deep += "</a>";
+  // <robot> is level 1, so the 64th <a> is level 65
+  expect_error([&] { Model::from_urdf_string(with(deep)); }, "urdf: byte " + std::to_string(at + 63 * 3) + ": elements nested deeper than 64");
+  std::string ok_deep;  // 63 levels inside <robot>: accepted by the scan (urdfdom ignores unknown elements)
+  for (int k = 0; k < 63; ++k) ok_deep += "<a>";
+  for (int k = 0; k < 63; ++k) ok_deep += "</a>";
+  const std::string not_elements = "<!-- " + deep + " --><b x=\"/>\" y='<a>'/><c z=\">\"></c>";
+  const Model ref = Model::from_urdf_string(good);
+  for (const std::string& extra : {ok_deep, not_elements}) {
+    const Model m = Model::from_urdf_string(with(extra));
+    EXPECT_EQ(m.dof(), ref.dof());
+    EXPECT_EQ(m.link(5).joint_name, ref.link(5).joint_name);
+  }
+  // TinyXML ends a processing instruction (or CDATA, DOCTYPE) at its first '>': what follows is
+  // elements to it, so the scan counts them (skipping to "?>" let this document crash the process)
+  expect_error([&] { Model::from_urdf_string(with("<?pi >" + deep + " ?>")); }, "elements nested deeper than 64");
+  expect_error([&] { Model::from_urdf_string(with("<![CDATA[>" + deep + "]]>")); }, "elements nested deeper than 64");
+  expect_error([&] { Model::from_urdf_string(std::string((std::size_t{32} << 20) + 1, ' ') + good); }, "more than the 33554432");
+}
+
 TEST(ModelUrdf, ContinuousJointHasNoPositionLimits) {
   const std::string cont = R"(<robot name="c"><link name="base"/><link name="l1"><inertial><mass value="1"/>
     <inertia ixx="0.1" iyy="0.1" izz="0.1" ixy="0" ixz="0" iyz="0"/></inertial>

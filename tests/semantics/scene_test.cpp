@@ -113,6 +113,13 @@ TEST(Scene, RejectsBadInputWithJsonPaths) {
                {"$.objects[0].attributes[1]", "unknown attribute \"explosive\"", "vocabulary"});
   expect_error(parse(one_object(cube_object("a") + "," + cube_object("b") + "," + cube_object("a"))), {"$.objects[2].id", "duplicate object id"});
   expect_error(parse(one_object(cube_object("bad id!"))), {"$.objects[0].id", "invalid id"});
+  // a key twice in one object is an error naming it (the reader would keep the last one silently);
+  // the same key in sibling objects is not
+  expect_error(parse(one_object(cube_object("box", R"(, "mass_kg": 0.2, "mass_kg": 0)"))), {"t.json: $.objects[0].mass_kg", "duplicate key"});
+  expect_error(parse(R"({"format": "semsafe.scene/1", "objects": [], "objects": []})"), {"$.objects", "duplicate key"});
+  EXPECT_NO_THROW(parse(one_object(cube_object("a") + "," + cube_object("b")))());
+  // nesting beyond 64 levels is refused before it is built (and before any recursion could overflow)
+  expect_error(parse(std::string(50000, '[') + std::string(50000, ']')), {"t.json: $[0][0]", "nested deeper than 64"});
   // a sliding object's velocity: at most 5 m/s; it round-trips through to_json
   expect_error(parse(one_object(cube_object("box", R"(, "velocity_mps": [4, 4, 0])"))), {"$.objects[0].velocity_mps", "speed above"});
   expect_error(parse(one_object(cube_object("box", R"(, "velocity_mps": [1, 0])"))), {"$.objects[0].velocity_mps"});
