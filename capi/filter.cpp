@@ -33,6 +33,9 @@ FilterHandle::~FilterHandle() {
 
 namespace {
 
+// Input points of one obstacle before its hull is computed (as for a scene object's vertices).
+constexpr std::size_t kMaxObstacleInputPoints = 256;
+
 std::string c_str_or(const char* s, const std::string& fallback) { return (s != nullptr && *s != '\0') ? std::string(s) : fallback; }
 
 semsafe::FilterSettings convert(const semsafe_filter_settings_t& in) {
@@ -40,6 +43,7 @@ semsafe::FilterSettings convert(const semsafe_filter_settings_t& in) {
     fail(SEMSAFE_ERR_INVALID_ARGUMENT, "settings.struct_size " + num(in.struct_size) +
                                            " is smaller than the oldest layout (" + num(kFilterSettingsV1) +
                                            "); fill it with semsafe_filter_settings_default()");
+  check_struct_tail(in, "settings");
   const double reals[] = {in.period_s, in.margin_self_m, in.margin_env_m, in.soft_rho, in.soft_activation,
                           in.w_translation, in.w_rotation, in.w_joint, in.regularization, in.kp_task,
                           in.kd_task, in.kp_vel_task, in.kp_joint, in.kd_joint, in.max_task_speed};
@@ -159,6 +163,7 @@ semsafe::Environment convert(const semsafe_environment_t& in, std::size_t max_ob
     fail(SEMSAFE_ERR_INVALID_ARGUMENT, "environment.struct_size " + num(in.struct_size) +
                                            " is smaller than the oldest layout (" + num(kEnvironmentV1) +
                                            "); fill it with semsafe_environment_default()");
+  check_struct_tail(in, "environment");
   semsafe::Environment env;
   env.table = in.table != 0;
   env.workspace_enabled = in.workspace_enabled != 0;
@@ -183,6 +188,9 @@ semsafe::Environment convert(const semsafe_environment_t& in, std::size_t max_ob
     const std::string where = "environment.obstacles[" + num(i) + "] ('" + name + "')";
     if (o.vertices == nullptr) fail(SEMSAFE_ERR_NULL_ARGUMENT, where + ".vertices is NULL");
     if (o.vertex_count < 4) fail(SEMSAFE_ERR_INVALID_ARGUMENT, where + " needs at least 4 vertices");
+    if (o.vertex_count > kMaxObstacleInputPoints)
+      fail(SEMSAFE_ERR_CAPACITY, where + ": " + num(o.vertex_count) + " input vertices, more than " + num(kMaxObstacleInputPoints) +
+                                     " (decimate first: the hull keeps at most 64)");
     std::vector<semsafe::Vec3> pts(o.vertex_count);
     for (std::size_t v = 0; v < o.vertex_count; ++v) {
       if (!finite3(o.vertices + 3 * v)) fail(SEMSAFE_ERR_NOT_FINITE, where + " vertex " + num(v) + " is not finite");
@@ -410,6 +418,13 @@ semsafe_status_t semsafe_filter_step(semsafe_filter_t* f_, const double* q, cons
   if (nominal->struct_size < kNominalV1)
     return f->reject(SEMSAFE_ERR_INVALID_ARGUMENT, command_out, n_out,
                      "nominal.struct_size %u is smaller than the oldest layout (%u)", nominal->struct_size, kNominalV1);
+  if (nominal->struct_size > kMaxStructSize)
+    return f->reject(SEMSAFE_ERR_INVALID_ARGUMENT, command_out, n_out, "nominal.struct_size %u is not a layout size (at most %u)",
+                     nominal->struct_size, kMaxStructSize);
+  if (const std::size_t at = unknown_tail_byte(*nominal); at != 0)
+    return f->reject(SEMSAFE_ERR_INVALID_ARGUMENT, command_out, n_out,
+                     "nominal.struct_size %u is larger than this library's layout (%zu bytes) and byte %zu of the unknown tail is set",
+                     nominal->struct_size, sizeof(semsafe_nominal_t), at);
   if (n != dof) return f->reject(SEMSAFE_ERR_SIZE_MISMATCH, command_out, n_out, "n = %zu, the cell has %zu joints", n, dof);
   semsafe::Nominal* nom = nullptr;
   if (const semsafe_status_t st = marshal_nominal(*f, *nominal, command_out, n_out, nom); st != SEMSAFE_OK) return st;

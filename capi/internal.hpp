@@ -73,6 +73,30 @@ semsafe_status_t status_of(semsafe::ErrorCode c) noexcept;
 
 [[noreturn]] void fail(semsafe_status_t st, std::string msg);
 
+// Largest struct_size an input struct may declare (a newer header's layout; beyond it, not a size).
+inline constexpr uint32_t kMaxStructSize = 4096;
+// The offset of the first non-zero byte of an input struct beyond this library's layout (a caller
+// compiled against a newer header), or 0 when that tail is all zero. [rt]
+template <class T>
+std::size_t unknown_tail_byte(const T& in) noexcept {
+  const auto* p = reinterpret_cast<const unsigned char*>(&in);
+  for (std::size_t k = sizeof(T); k < in.struct_size; ++k)
+    if (p[k] != 0) return k;
+  return 0;
+}
+// An input struct from a newer header is accepted only when every field this library does not
+// know is zero: a set field of a newer semsafe (a future safety setting) is never ignored silently.
+template <class T>
+void check_struct_tail(const T& in, const char* what) {
+  if (in.struct_size > kMaxStructSize)
+    fail(SEMSAFE_ERR_INVALID_ARGUMENT, std::string(what) + ".struct_size " + std::to_string(in.struct_size) + " is not a layout size (at most " +
+                                           std::to_string(kMaxStructSize) + ")");
+  if (const std::size_t at = unknown_tail_byte(in); at != 0)
+    fail(SEMSAFE_ERR_INVALID_ARGUMENT, std::string(what) + ".struct_size " + std::to_string(in.struct_size) + " is larger than this library's layout (" +
+                                           std::to_string(sizeof(T)) + " bytes) and byte " + std::to_string(at) +
+                                           " of the unknown tail is set: a field of a newer semsafe that this library would ignore");
+}
+
 // Runs a set-up body, translating every exception into (status, message). The message goes to
 // `buf` (a handle's last-error buffer or a caller buffer); `buf2` receives a copy when non-NULL.
 template <class F>

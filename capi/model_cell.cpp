@@ -20,6 +20,7 @@ semsafe::UrdfOptions convert(const semsafe_urdf_options_t* in) {
   if (in->struct_size < kUrdfOptionsV1)
     fail(SEMSAFE_ERR_INVALID_ARGUMENT, "urdf options.struct_size " + num(in->struct_size) +
                                            " is smaller than the oldest layout (" + num(kUrdfOptionsV1) + ")");
+  check_struct_tail(*in, "urdf options");
   if (!std::isfinite(in->acceleration_limit) || !std::isfinite(in->armature))
     fail(SEMSAFE_ERR_NOT_FINITE, "urdf options: acceleration_limit/armature is not finite");
   if (in->acceleration_limit <= 0.0) fail(SEMSAFE_ERR_INVALID_ARGUMENT, "urdf options: acceleration_limit must be > 0");

@@ -101,6 +101,7 @@ sem::SafetyLimits limits_from_struct(const semsafe_safety_limits_t& in, std::siz
   if (in.struct_size < kSafetyLimitsV1)
     fail(SEMSAFE_ERR_INVALID_ARGUMENT, "safety_limits.struct_size " + num(in.struct_size) + " is smaller than the oldest layout (" +
                                            num(kSafetyLimitsV1) + "); fill it with semsafe_safety_limits_default()");
+  check_struct_tail(in, "safety_limits");
   if (in.trigger_count > static_cast<std::size_t>(sem::kMaxTriggerPlanes))
     fail(SEMSAFE_ERR_CAPACITY, "safety_limits: " + num(in.trigger_count) + " trigger planes exceed " + num(sem::kMaxTriggerPlanes));
   if (in.trigger_count > 0 && in.triggers == nullptr) fail(SEMSAFE_ERR_NULL_ARGUMENT, "safety_limits.triggers is NULL");
@@ -133,6 +134,7 @@ sem::Scene scene_from_desc(const SceneHandle& h, const semsafe_scene_desc_t& d, 
   if (d.struct_size < kSceneDescV1)
     fail(SEMSAFE_ERR_INVALID_ARGUMENT, "desc.struct_size " + num(d.struct_size) + " is smaller than the oldest layout (" +
                                            num(kSceneDescV1) + "); fill it with semsafe_scene_desc_default()");
+  check_struct_tail(d, "desc");
   if (d.object_count > static_cast<std::size_t>(h.limits.max_objects))
     fail(SEMSAFE_ERR_CAPACITY, num(d.object_count) + " objects exceed the scene's max_objects = " + num(h.limits.max_objects));
   if (d.object_count > 0 && d.objects == nullptr) fail(SEMSAFE_ERR_NULL_ARGUMENT, "desc.objects is NULL");
@@ -291,6 +293,7 @@ semsafe_status_t semsafe_scene_create(const semsafe_cell_t* cell_, const semsafe
     if (in.struct_size < kSceneSettingsV1)
       fail(SEMSAFE_ERR_INVALID_ARGUMENT, "scene settings.struct_size " + num(in.struct_size) + " is smaller than the oldest layout (" +
                                              num(kSceneSettingsV1) + "); fill it with semsafe_scene_settings_default()");
+    check_struct_tail(in, "scene settings");
     if (in.max_objects < 1 || in.max_objects > 1024)
       fail(SEMSAFE_ERR_INVALID_ARGUMENT, "scene settings.max_objects = " + num(in.max_objects) + " is outside [1, 1024]");
     if (in.max_rules < 1 || in.max_rules > 4096)
@@ -422,6 +425,7 @@ semsafe_status_t semsafe_filter_attach_scene(semsafe_filter_t* f_, semsafe_scene
     if (in.struct_size < kStalePolicyV1)
       fail(SEMSAFE_ERR_INVALID_ARGUMENT, "stale policy.struct_size " + num(in.struct_size) + " is smaller than the oldest layout (" +
                                              num(kStalePolicyV1) + "); fill it with semsafe_stale_policy_default()");
+    check_struct_tail(in, "stale policy");
     if (!std::isfinite(in.extra_margin_m) || !std::isfinite(in.speed_scale))
       fail(SEMSAFE_ERR_NOT_FINITE, "stale policy: extra_margin_m / speed_scale is not finite");
     if (in.extra_margin_m < 0) fail(SEMSAFE_ERR_INVALID_ARGUMENT, "stale policy.extra_margin_m must be >= 0");

@@ -261,8 +261,9 @@ typedef struct semsafe_filter_settings_t {
 /* Fills the defaults of the C++ FilterSettings (and struct_size). NULL is ignored. [rt] */
 SEMSAFE_API void semsafe_filter_settings_default(semsafe_filter_settings_t* settings);
 
-/* A static convex obstacle: the convex hull of `vertex_count` points (≥ 4, not coplanar, at most
- * 64 hull vertices), `vertices` = x0,y0,z0,x1,... world [m]. name may be NULL ("obstacle<i>"). */
+/* A static convex obstacle: the convex hull of `vertex_count` points (4…256, not coplanar, at most
+ * 64 hull vertices; more points: SEMSAFE_ERR_CAPACITY before any hull work), `vertices` =
+ * x0,y0,z0,x1,... world [m]. name may be NULL ("obstacle<i>"). */
 typedef struct semsafe_obstacle_t {
   const double* vertices;
   size_t vertex_count;

@@ -43,6 +43,7 @@ semsafe_status_t semsafe_sim_create(const semsafe_cell_t* cell_, const semsafe_s
     if (in.struct_size < kSimSettingsV1)
       fail(SEMSAFE_ERR_INVALID_ARGUMENT, "sim settings.struct_size " + num(in.struct_size) +
                                              " is smaller than the oldest layout (" + num(kSimSettingsV1) + ")");
+    check_struct_tail(in, "sim settings");
     if (!std::isfinite(in.control_period_s) || !std::isfinite(in.max_substep_s) || !std::isfinite(in.velocity_bandwidth_rad_s))
       fail(SEMSAFE_ERR_NOT_FINITE, "sim settings: a period or bandwidth is not finite");
     if (in.control_period_s <= 0 || in.max_substep_s <= 0 || in.velocity_bandwidth_rad_s <= 0)

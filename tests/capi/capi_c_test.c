@@ -143,6 +143,27 @@ static void test_filter_bad_input(const semsafe_cell_t* cell) {
   s.period_s = NAN;
   CHECK_STATUS(semsafe_filter_create(cell, SEMSAFE_LEVEL_TORQUE, &s, &env, &f, err, sizeof err), SEMSAFE_ERR_NOT_FINITE);
   semsafe_filter_settings_default(&s);
+  {
+    /* a caller built against a newer header: its unknown fields must be zero, never ignored */
+    struct {
+      semsafe_filter_settings_t s;
+      double future_safety_field;
+    } newer;
+    memset(&newer, 0, sizeof newer);
+    semsafe_filter_settings_default(&newer.s);
+    newer.s.struct_size = (uint32_t)sizeof newer;
+    newer.future_safety_field = 1.0;
+    CHECK_STATUS(semsafe_filter_create(cell, SEMSAFE_LEVEL_TORQUE, &newer.s, &env, &f, err, sizeof err), SEMSAFE_ERR_INVALID_ARGUMENT);
+    CHECK(strstr(err, "of the unknown tail is set") != NULL);
+    newer.s.struct_size = 100000;
+    CHECK_STATUS(semsafe_filter_create(cell, SEMSAFE_LEVEL_TORQUE, &newer.s, &env, &f, err, sizeof err), SEMSAFE_ERR_INVALID_ARGUMENT);
+    CHECK(strstr(err, "is not a layout size") != NULL);
+    newer.s.struct_size = (uint32_t)sizeof newer;
+    newer.future_safety_field = 0.0;
+    CHECK_STATUS(semsafe_filter_create(cell, SEMSAFE_LEVEL_TORQUE, &newer.s, &env, &f, err, sizeof err), SEMSAFE_OK);
+    semsafe_filter_destroy(f);
+    f = NULL;
+  }
   env.struct_size = 4;
   CHECK_STATUS(semsafe_filter_create(cell, SEMSAFE_LEVEL_TORQUE, &s, &env, &f, err, sizeof err), SEMSAFE_ERR_INVALID_ARGUMENT);
   semsafe_environment_default(&env);
@@ -181,6 +202,19 @@ static void test_filter_bad_input(const semsafe_cell_t* cell) {
   CHECK_STATUS(semsafe_filter_step(f, q, NULL, N, &nom, cmd, N), SEMSAFE_ERR_NULL_ARGUMENT);
   CHECK_STATUS(semsafe_filter_step(f, q, qd, N, NULL, cmd, N), SEMSAFE_ERR_NULL_ARGUMENT);
   CHECK_STATUS(semsafe_filter_step(f, q, qd, N, &nom, NULL, N), SEMSAFE_ERR_NULL_ARGUMENT);
+  {
+    struct {
+      semsafe_nominal_t n;
+      int64_t future_field;
+    } newer;
+    memset(&newer, 0, sizeof newer);
+    newer.n = nom;
+    newer.n.struct_size = (uint32_t)sizeof newer;
+    newer.future_field = 7;
+    CHECK_STATUS(semsafe_filter_step(f, q, qd, N, &newer.n, cmd, N), SEMSAFE_ERR_INVALID_ARGUMENT);
+    CHECK(memcmp(cmd, safe, sizeof safe) == 0);
+    CHECK(strstr(semsafe_filter_last_error(f), "unknown tail is set") != NULL);
+  }
   CHECK_STATUS(semsafe_filter_step(f, q, qd, N - 1, &nom, cmd, N), SEMSAFE_ERR_SIZE_MISMATCH);
   CHECK_STATUS(semsafe_filter_step(f, q, qd, N, &nom, cmd, N + 1), SEMSAFE_ERR_SIZE_MISMATCH);
   q[3] = NAN;
@@ -274,6 +308,29 @@ static void test_filter_bad_input(const semsafe_cell_t* cell) {
   CHECK(strlen(semsafe_filter_last_error(f)) > 0);
   CHECK_STATUS(semsafe_filter_set_environment(f, NULL), SEMSAFE_ERR_NULL_ARGUMENT);
   CHECK_STATUS(semsafe_filter_set_environment(NULL, &env), SEMSAFE_ERR_NULL_ARGUMENT);
+  {
+    /* input points are capped before the hull (4 000 points ran the hull for 17 s to minutes
+       before any answer): 256 pass — a cube's corners and points inside it — 257 are refused */
+    static double pts[3 * 4000];
+    semsafe_obstacle_t big = {pts, 256, "cloud"};
+    semsafe_environment_t e2;
+    size_t k;
+    semsafe_environment_default(&e2);
+    for (k = 0; k < 4000; ++k) {
+      const int corner = k < 8;
+      pts[3 * k + 0] = 0.6 + (corner ? ((k & 1) ? 0.05 : -0.05) : 0.04 * sin(1.0 * k));
+      pts[3 * k + 1] = 0.3 + (corner ? ((k & 2) ? 0.05 : -0.05) : 0.04 * cos(1.3 * k));
+      pts[3 * k + 2] = 0.05 + (corner ? ((k & 4) ? 0.05 : -0.05) : 0.04 * sin(0.7 * k));
+    }
+    e2.obstacles = &big;
+    e2.obstacle_count = 1;
+    CHECK_STATUS(semsafe_filter_set_environment(f, &e2), SEMSAFE_OK);
+    big.vertex_count = 257;
+    CHECK_STATUS(semsafe_filter_set_environment(f, &e2), SEMSAFE_ERR_CAPACITY);
+    CHECK(strstr(semsafe_filter_last_error(f), "257 input vertices, more than 256") != NULL);
+    big.vertex_count = 4000;
+    CHECK_STATUS(semsafe_filter_set_environment(f, &e2), SEMSAFE_ERR_CAPACITY);
+  }
   env.obstacle_count = 0;
   env.workspace_enabled = 1;
   env.workspace_min[0] = 3.0;
