@@ -118,6 +118,13 @@ semsafe::FilterSettings convert(const semsafe_filter_settings_t& in) {
       fail(SEMSAFE_ERR_INVALID_ARGUMENT, "settings.velocity_tracking_time_s must be in [0, 1] s");
     s.velocity_tracking_time_s = in.velocity_tracking_time_s;
   }
+  if (in.max_obstacles > 4096 || in.max_moving_obstacles > 4096)
+    fail(SEMSAFE_ERR_INVALID_ARGUMENT, "settings.max_obstacles / max_moving_obstacles must be in [0, 4096]");
+  try {
+    semsafe::validate_settings(s);  // every field's documented range
+  } catch (const semsafe::Error& e) {
+    fail(status_of(e.code()), e.what());
+  }
   return s;
 }
 

@@ -218,6 +218,13 @@ class CellFilter {
 InputCheck validate_step_input(const JointLayout& layout, const Eigen::Ref<const Eigen::VectorXd>& q,
                                const Eigen::Ref<const Eigen::VectorXd>& qd, const Nominal& nominal, Eigen::Index command_size) noexcept;
 
+// Every setting's documented range (docs/settings.md): the filter refuses a value outside it at
+// creation (and the C ABI at every settings change), naming the field, its value and the range —
+// kNotFinite for NaN or an infinity the field does not allow, kInvalidArgument otherwise. Ranges are
+// wide (a period up to 0.1 s, gains up to 10⁴ /s, penalties 10⁻³…10¹²) but finite: 1e308 periods,
+// 1e300 gains or 1e-300 penalties are mistakes, not tunings.
+void validate_settings(const FilterSettings& s);
+
 // The two formulations by name.
 class VelocityFilter : public CellFilter {
  public:

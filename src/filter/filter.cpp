@@ -19,14 +19,7 @@ constexpr double kInf = std::numeric_limits<double>::infinity();
 
 CellFilter::Impl::Impl(const Cell& c, FilterLevel lv, FilterSettings st, Environment e)
     : cell(c), s(st), layout(cell), n(layout.dof()), ctx(cell, lv), hard(1, 0), soft(1, 0) {
-  if (!(s.period_s > 0.0) || !std::isfinite(s.period_s)) throw Error(ErrorCode::kInvalidArgument, "filter: period_s must be > 0");
-  if (s.max_rows < 1) throw Error(ErrorCode::kInvalidArgument, "filter: max_rows must be >= 1");
-  if (!(s.velocity_tracking_time_s >= 0.0) || !std::isfinite(s.velocity_tracking_time_s))
-    throw Error(ErrorCode::kInvalidArgument, "filter: velocity_tracking_time_s must be finite and >= 0");
-  if (!(s.geometric_robustness_m >= 0.0) || !std::isfinite(s.geometric_robustness_m))
-    throw Error(ErrorCode::kInvalidArgument, "filter: geometric_robustness_m must be finite and >= 0");
-  if (!(s.recovery_gain >= 1.0) || !std::isfinite(s.recovery_gain))
-    throw Error(ErrorCode::kInvalidArgument, "filter: recovery_gain must be finite and >= 1");
+  validate_settings(s);
   for (const barriers::ArmContext& a : ctx.arms) {
     ArmNominal w;
     w.Pblock = w.Nv = w.S = Eigen::MatrixXd::Zero(a.dof, a.dof);

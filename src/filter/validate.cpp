@@ -1,5 +1,10 @@
 // The step-input validator: one place for the sizes, finiteness and range checks of a step.
 #include <cmath>
+#include <cstdio>
+#include <limits>
+#include <string>
+
+#include "semsafe/error.hpp"
 
 #include "semsafe/filter.hpp"
 
@@ -77,6 +82,79 @@ InputCheck validate_step_input(const JointLayout& layout, const Eigen::Ref<const
     return InputCheck{};
   }
   return check_targets(layout, nom);
+}
+
+namespace {
+
+std::string fmt(double v) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.9g", v);
+  return b;
+}
+
+}  // namespace
+
+void validate_settings(const FilterSettings& s) {
+  constexpr double inf = std::numeric_limits<double>::infinity();
+  struct Real {
+    const char* name;
+    double value, lo, hi;
+    bool lo_open;  // (lo, hi] instead of [lo, hi]
+  };
+  const Real reals[] = {
+      {"period_s", s.period_s, 0.0, 0.1, true},
+      {"margin_self_m", s.margin_self_m, 0.0, 1.0, false},
+      {"margin_env_m", s.margin_env_m, 0.0, 1.0, false},
+      {"soft_rho", s.soft_rho, 1e-3, 1e12, false},
+      {"soft_activation", s.soft_activation, 0.0, 10.0, false},
+      {"w_translation", s.w_translation, 0.0, 1e6, false},
+      {"w_rotation", s.w_rotation, 0.0, 1e6, false},
+      {"w_joint", s.w_joint, 0.0, 1e6, false},
+      {"regularization", s.regularization, 0.0, 1.0, false},
+      {"kp_task", s.kp_task, 0.0, 1e5, false},
+      {"kd_task", s.kd_task, 0.0, 1e5, false},
+      {"kp_vel_task", s.kp_vel_task, 0.0, 1e3, false},
+      {"kp_joint", s.kp_joint, 0.0, 1e5, false},
+      {"kd_joint", s.kd_joint, 0.0, 1e5, false},
+      {"max_task_speed", s.max_task_speed, 0.0, 10.0, true},
+      {"velocity_tracking_time_s", s.velocity_tracking_time_s, 0.0, 1.0, false},
+      {"exact_drift_distance_m", s.exact_drift_distance_m, 0.0, inf, false},
+      {"far_field_distance_m", s.far_field_distance_m, 0.0, 10.0, false},
+      {"task_force_max_N", s.task_force_max_N, 0.0, inf, true},
+      {"manipulability_min", s.manipulability_min, 0.0, 1.0, false},
+      {"speed_blend_per_m", s.speed_blend_per_m, 0.0, 1e3, false},
+      {"semantic_robustness_m", s.semantic_robustness_m, 0.0, 0.1, false},
+      {"geometric_robustness_m", s.geometric_robustness_m, 0.0, 0.1, false},
+      {"semantic_speed_robustness", s.semantic_speed_robustness, 0.0, 0.5, false},
+      {"semantic_tilt_robustness_rad", s.semantic_tilt_robustness_rad, 0.0, 0.5, false},
+      {"recovery_gain", s.recovery_gain, 1.0, 100.0, false},
+  };
+  auto check = [](const std::string& name, double v, double lo, double hi, bool lo_open) {
+    if (std::isnan(v) || (std::isinf(v) && v != hi)) throw Error(ErrorCode::kNotFinite, "settings." + name + " is not finite");
+    if ((lo_open ? !(v > lo) : !(v >= lo)) || !(v <= hi))
+      throw Error(ErrorCode::kInvalidArgument, "settings." + name + " = " + fmt(v) + " is outside its range " + (lo_open ? "(" : "[") + fmt(lo) +
+                                                   ", " + fmt(hi) + "]");
+  };
+  for (const Real& r : reals) check(r.name, r.value, r.lo, r.hi, r.lo_open);
+  for (std::size_t c = 0; c < s.class_k.size(); ++c) {
+    const std::string k = "class_k[" + std::to_string(c) + "].";
+    check(k + "gamma", s.class_k[c].gamma, 0.0, 1e4, false);
+    check(k + "gamma1", s.class_k[c].gamma1, 0.0, 1e4, false);
+    check(k + "gamma2", s.class_k[c].gamma2, 0.0, 1e4, false);
+  }
+  struct Int {
+    const char* name;
+    int value, lo, hi;
+  };
+  const Int ints[] = {{"max_rows", s.max_rows, 1, 100000},
+                      {"max_semantic_rows", s.max_semantic_rows, 0, 100000},
+                      // 0: every QP that needs an iteration fails (exercises the braking fallback; the C ABI wants ≥ 1)
+                      {"qp_max_iterations", s.qp_max_iterations, 0, 1000000},
+                      {"within_arm_min_separation", s.within_arm_min_separation, 1, 16}};
+  for (const Int& i : ints)
+    if (i.value < i.lo || i.value > i.hi)
+      throw Error(ErrorCode::kInvalidArgument, std::string("settings.") + i.name + " = " + std::to_string(i.value) + " is outside its range [" +
+                                                   std::to_string(i.lo) + ", " + std::to_string(i.hi) + "]");
 }
 
 }  // namespace semsafe

@@ -1331,6 +1331,19 @@ static void test_runtime_settings(const semsafe_cell_t* cell, const char* models
   CHECK_STATUS(semsafe_filter_update_settings(f, &got), SEMSAFE_ERR_INVALID_ARGUMENT);
   got.period_s = NAN;
   CHECK_STATUS(semsafe_filter_update_settings(f, &got), SEMSAFE_ERR_NOT_FINITE);
+  /* every setting has a range: absurd but finite values are refused, naming field, value and range */
+  got.period_s = 1e308;
+  CHECK_STATUS(semsafe_filter_update_settings(f, &got), SEMSAFE_ERR_INVALID_ARGUMENT);
+  CHECK(strstr(semsafe_filter_last_error(f), "settings.period_s = 1e+308 is outside its range (0, 0.1]") != NULL);
+  got.period_s = s.period_s;
+  got.class_k[SEMSAFE_CATEGORY_SELF].gamma2 = 1e300;
+  CHECK_STATUS(semsafe_filter_update_settings(f, &got), SEMSAFE_ERR_INVALID_ARGUMENT);
+  CHECK(strstr(semsafe_filter_last_error(f), "settings.class_k[1].gamma2 = 1e+300") != NULL);
+  got.class_k[SEMSAFE_CATEGORY_SELF].gamma2 = s.class_k[SEMSAFE_CATEGORY_SELF].gamma2;
+  got.soft_rho = 1e-300;
+  CHECK_STATUS(semsafe_filter_update_settings(f, &got), SEMSAFE_ERR_INVALID_ARGUMENT);
+  CHECK(strstr(semsafe_filter_last_error(f), "settings.soft_rho = 1e-300 is outside its range [0.001, 1e+12]") != NULL);
+  got.soft_rho = s.soft_rho;
   CHECK_STATUS(semsafe_filter_update_settings(f, NULL), SEMSAFE_ERR_NULL_ARGUMENT);
   CHECK_STATUS(semsafe_filter_update_settings(NULL, &got), SEMSAFE_ERR_NULL_ARGUMENT);
   got.struct_size = 8;

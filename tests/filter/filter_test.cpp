@@ -237,6 +237,54 @@ TEST(Filter, CapacitiesAreFixedAndGainsAreNot) {
   static_assert(!std::is_assignable_v<decltype((f.capacity().max_rows)), int>, "capacity() is read-only");
 }
 
+// Every setting has a range; the filter refuses a value just outside it, naming the field (the
+// defaults and the range ends themselves pass).
+TEST(Filter, SettingsOutsideTheirRangeAreRefusedByName) {
+  using namespace semsafe;
+  EXPECT_NO_THROW(validate_settings(FilterSettings{}));
+  struct Case {
+    const char* name;
+    double FilterSettings::*field;
+    double lo, hi;
+  };
+  const Case cases[] = {{"period_s", &FilterSettings::period_s, 0.0, 0.1},
+                        {"margin_self_m", &FilterSettings::margin_self_m, 0.0, 1.0},
+                        {"soft_rho", &FilterSettings::soft_rho, 1e-3, 1e12},
+                        {"regularization", &FilterSettings::regularization, 0.0, 1.0},
+                        {"kp_task", &FilterSettings::kp_task, 0.0, 1e5},
+                        {"max_task_speed", &FilterSettings::max_task_speed, 0.0, 10.0},
+                        {"semantic_robustness_m", &FilterSettings::semantic_robustness_m, 0.0, 0.1},
+                        {"recovery_gain", &FilterSettings::recovery_gain, 1.0, 100.0}};
+  for (const Case& c : cases) {
+    FilterSettings s;
+    s.*(c.field) = c.hi;
+    EXPECT_NO_THROW(validate_settings(s)) << c.name;
+    for (const double bad : {c.lo - 1e-9 * std::max(1.0, c.lo), c.hi * (1 + 1e-9) + 1e-12, 1e300, -1e300}) {
+      s.*(c.field) = bad;
+      try {
+        validate_settings(s);
+        ADD_FAILURE() << c.name << " = " << bad << " accepted";
+      } catch (const Error& e) {
+        EXPECT_EQ(e.code(), ErrorCode::kInvalidArgument);
+        EXPECT_NE(std::string(e.what()).find(std::string("settings.") + c.name + " = "), std::string::npos) << e.what();
+      }
+    }
+    s.*(c.field) = std::numeric_limits<double>::quiet_NaN();
+    EXPECT_THROW(validate_settings(s), Error) << c.name;
+  }
+  FilterSettings s;
+  s.class_k[2].gamma1 = 1e300;
+  EXPECT_THROW(validate_settings(s), Error);
+  s = FilterSettings{};
+  s.exact_drift_distance_m = std::numeric_limits<double>::infinity();  // allowed: exact drift everywhere
+  EXPECT_NO_THROW(validate_settings(s));
+  s.period_s = std::numeric_limits<double>::infinity();
+  EXPECT_THROW(validate_settings(s), Error);
+  s = FilterSettings{};
+  s.max_rows = 0;
+  EXPECT_THROW(CellFilter(cell(), FilterLevel::kVelocity, s), Error);  // the constructor checks too
+}
+
 TEST_P(BothLevels, StepAllocatesNothing) {
   ASSERT_TRUE(semsafe::testing::interposer_active());
   FilterSettings s;
