@@ -42,6 +42,14 @@ void format(char* buf, std::size_t cap, const char* fmt, ...) noexcept {
   va_end(ap);
 }
 
+semsafe_status_t report(char* buf, std::size_t cap, semsafe_status_t st, const char* fmt, ...) noexcept {
+  va_list ap;
+  va_start(ap, fmt);
+  vformat(buf, cap, fmt, ap);
+  va_end(ap);
+  return st;
+}
+
 semsafe_status_t status_of(semsafe::ErrorCode c) noexcept {
   switch (c) {
     case semsafe::ErrorCode::kInvalidArgument: return SEMSAFE_ERR_INVALID_ARGUMENT;

@@ -448,7 +448,9 @@ semsafe_status_t semsafe_filter_step(semsafe_filter_t* f_, const double* q, cons
 semsafe_status_t semsafe_filter_get_diagnostics(const semsafe_filter_t* f_, semsafe_diagnostics_t* out) {
   auto* f = H(f_);
   if (f == nullptr || out == nullptr) return SEMSAFE_ERR_NULL_ARGUMENT;
-  if (out->struct_size < kDiagnosticsV1) return SEMSAFE_ERR_INVALID_ARGUMENT;
+  if (out->struct_size < kDiagnosticsV1)
+    return report(f->last_error, sizeof f->last_error, SEMSAFE_ERR_INVALID_ARGUMENT, "semsafe_filter_get_diagnostics: out->struct_size %u is smaller than the oldest layout (%u)",
+                  out->struct_size, kDiagnosticsV1);
   const semsafe::Diagnostics& d = f->filter.diagnostics();
   const uint32_t size = out->struct_size;
   semsafe_diagnostics_t full{};
@@ -501,9 +503,10 @@ const char* semsafe_filter_row_name(const semsafe_filter_t* f_, size_t row) {
 semsafe_status_t semsafe_filter_row_info(const semsafe_filter_t* f_, size_t row, semsafe_category_t* category, double* h) {
   auto* f = H(f_);
   if (f == nullptr) return SEMSAFE_ERR_NULL_ARGUMENT;
-  if (f->steps == 0) return SEMSAFE_ERR_WRONG_STATE;
+  if (f->steps == 0) return report(f->last_error, sizeof f->last_error, SEMSAFE_ERR_WRONG_STATE, "semsafe_filter_row_info: no step yet");
   const semsafe::RowSet& rs = f->filter.rows();
-  if (row >= static_cast<size_t>(rs.size)) return SEMSAFE_ERR_INVALID_ARGUMENT;
+  if (row >= static_cast<size_t>(rs.size))
+    return report(f->last_error, sizeof f->last_error, SEMSAFE_ERR_INVALID_ARGUMENT, "semsafe_filter_row_info: row %zu, the last step had %d rows", row, rs.size);
   if (category != nullptr) *category = static_cast<semsafe_category_t>(rs.category[row]);
   if (h != nullptr) *h = rs.h[static_cast<Eigen::Index>(row)];
   return SEMSAFE_OK;
@@ -512,8 +515,8 @@ semsafe_status_t semsafe_filter_row_info(const semsafe_filter_t* f_, size_t row,
 semsafe_status_t semsafe_filter_nominal_command(const semsafe_filter_t* f_, double* out, size_t n) {
   auto* f = H(f_);
   if (f == nullptr || out == nullptr) return SEMSAFE_ERR_NULL_ARGUMENT;
-  if (n != f->n()) return SEMSAFE_ERR_SIZE_MISMATCH;
-  if (f->steps == 0) return SEMSAFE_ERR_WRONG_STATE;
+  if (n != f->n()) return report(f->last_error, sizeof f->last_error, SEMSAFE_ERR_SIZE_MISMATCH, "semsafe_filter_nominal_command: n = %zu, the cell has %zu joints", n, f->n());
+  if (f->steps == 0) return report(f->last_error, sizeof f->last_error, SEMSAFE_ERR_WRONG_STATE, "semsafe_filter_nominal_command: no accepted step yet");
   const Eigen::VectorXd& u = f->filter.nominal_command();
   for (size_t i = 0; i < n; ++i) out[i] = u[static_cast<Eigen::Index>(i)];
   return SEMSAFE_OK;
@@ -555,7 +558,9 @@ semsafe_status_t semsafe_filter_update_settings(semsafe_filter_t* f_, const sems
 semsafe_status_t semsafe_filter_get_settings(const semsafe_filter_t* f_, semsafe_filter_settings_t* out) {
   auto* f = H(f_);
   if (f == nullptr || out == nullptr) return SEMSAFE_ERR_NULL_ARGUMENT;
-  if (out->struct_size < kFilterSettingsV1) return SEMSAFE_ERR_INVALID_ARGUMENT;
+  if (out->struct_size < kFilterSettingsV1)
+    return report(f->last_error, sizeof f->last_error, SEMSAFE_ERR_INVALID_ARGUMENT, "semsafe_filter_get_settings: out->struct_size %u is smaller than the oldest layout (%u)",
+                  out->struct_size, kFilterSettingsV1);
   const uint32_t size = out->struct_size;
   const semsafe_filter_settings_t full = to_c(f->filter.current_settings(), f->max_obstacles, f->max_moving);
   std::memcpy(out, &full, std::min<std::size_t>(size, sizeof full));

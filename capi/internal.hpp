@@ -62,6 +62,8 @@ static_assert(kDiagnosticsV1 == 112, "the first released semsafe_diagnostics_t l
 // snprintf into a fixed buffer (NULL or 0 capacity: nothing); never allocates. [rt]
 void vformat(char* buf, std::size_t cap, const char* fmt, va_list ap) noexcept;
 void format(char* buf, std::size_t cap, const char* fmt, ...) noexcept __attribute__((format(printf, 3, 4)));
+// A failing call's message into a handle's last-error buffer (as format); returns `st`. [rt]
+semsafe_status_t report(char* buf, std::size_t cap, semsafe_status_t st, const char* fmt, ...) noexcept __attribute__((format(printf, 4, 5)));
 
 // Carries a status and message out of a set-up helper (caught in the entry point).
 struct CapiError {
@@ -166,7 +168,7 @@ struct FilterHandle {
   semsafe::Nominal nom_free;     // posture empty (= the first q seen)
   semsafe_status_t last_status = SEMSAFE_ERR_WRONG_STATE;  // no step yet
   uint64_t steps = 0, rejected = 0;
-  char last_error[kErrorCapacity] = {0};
+  mutable char last_error[kErrorCapacity] = {0};  // mutable: const getters report their failures too
 
   explicit FilterHandle(semsafe::CellFilter f) : filter(std::move(f)) {
     const semsafe::Cell& c = filter.cell();
@@ -205,7 +207,7 @@ struct FilterHandle {
 
 struct SimHandle {
   semsafe::sim::CellSimulator sim;
-  char last_error[kErrorCapacity] = {0};
+  mutable char last_error[kErrorCapacity] = {0};  // mutable: const getters report their failures too
 
   explicit SimHandle(semsafe::sim::CellSimulator s) : sim(std::move(s)) {}
   const semsafe::JointLayout& layout() const noexcept { return sim.layout(); }
@@ -231,7 +233,7 @@ struct SceneHandle {
   bool builtin = true;
   FilterHandle* attached = nullptr;         // the one reader
   std::vector<std::string> rule_names;      // active merged rules of the last publication
-  char last_error[kErrorCapacity] = {0};
+  mutable char last_error[kErrorCapacity] = {0};  // mutable: const getters report their failures too
 
   SceneHandle(const semsafe::Cell& cell, const semsafe::semantics::SceneCapacity& cap, double max_age_s, bool use_builtin)
       : buffer(cap, max_age_s),

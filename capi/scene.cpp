@@ -379,8 +379,8 @@ semsafe_status_t semsafe_scene_published_count(const semsafe_scene_t* s_, uint64
 semsafe_status_t semsafe_scene_set_max_age(semsafe_scene_t* s_, double max_age_s) {
   auto* h = H(s_);
   if (h == nullptr) return SEMSAFE_ERR_NULL_ARGUMENT;
-  if (!std::isfinite(max_age_s)) return SEMSAFE_ERR_NOT_FINITE;
-  if (max_age_s <= 0) return SEMSAFE_ERR_INVALID_ARGUMENT;
+  if (!std::isfinite(max_age_s)) return report(h->last_error, sizeof h->last_error, SEMSAFE_ERR_NOT_FINITE, "semsafe_scene_set_max_age: max_age_s is not finite");
+  if (max_age_s <= 0) return report(h->last_error, sizeof h->last_error, SEMSAFE_ERR_INVALID_ARGUMENT, "semsafe_scene_set_max_age: max_age_s = %g must be > 0", max_age_s);
   h->buffer.set_max_age_s(max_age_s);
   return SEMSAFE_OK;
 }

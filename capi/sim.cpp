@@ -100,7 +100,7 @@ semsafe_status_t semsafe_sim_set_state(semsafe_sim_t* s_, const double* q, const
 semsafe_status_t semsafe_sim_get_state(const semsafe_sim_t* s_, double* q, double* qd, size_t n) {
   auto* s = H(s_);
   if (s == nullptr) return SEMSAFE_ERR_NULL_ARGUMENT;
-  if (n != s->n()) return SEMSAFE_ERR_SIZE_MISMATCH;
+  if (n != s->n()) return report(s->last_error, sizeof s->last_error, SEMSAFE_ERR_SIZE_MISMATCH, "semsafe_sim_get_state: n = %zu, the cell has %zu joints", n, s->n());
   const semsafe::JointLayout& L = s->layout();
   for (int a = 0; a < L.arms(); ++a) {
     if (q != nullptr) L.arm(Eigen::Map<Eigen::VectorXd>(q, L.dof()), a) = s->sim.q(a);
@@ -155,7 +155,8 @@ semsafe_status_t semsafe_sim_time(const semsafe_sim_t* s_, double* t) {
 semsafe_status_t semsafe_sim_tcp_pose(const semsafe_sim_t* s_, size_t arm, double* position, double* rotation) {
   auto* s = H(s_);
   if (s == nullptr) return SEMSAFE_ERR_NULL_ARGUMENT;
-  if (arm >= static_cast<size_t>(s->layout().arms())) return SEMSAFE_ERR_INVALID_ARGUMENT;
+  if (arm >= static_cast<size_t>(s->layout().arms()))
+    return report(s->last_error, sizeof s->last_error, SEMSAFE_ERR_INVALID_ARGUMENT, "semsafe_sim_tcp_pose: arm %zu, the cell has %d arms", arm, s->layout().arms());
   const semsafe::Iso3 T = s->sim.tcp_pose(static_cast<int>(arm));
   if (position != nullptr)
     for (int i = 0; i < 3; ++i) position[i] = T.translation()[i];
@@ -168,7 +169,8 @@ semsafe_status_t semsafe_sim_tcp_pose(const semsafe_sim_t* s_, size_t arm, doubl
 semsafe_status_t semsafe_sim_events(const semsafe_sim_t* s_, size_t arm, uint32_t* accumulated) {
   auto* s = H(s_);
   if (s == nullptr || accumulated == nullptr) return SEMSAFE_ERR_NULL_ARGUMENT;
-  if (arm >= static_cast<size_t>(s->layout().arms())) return SEMSAFE_ERR_INVALID_ARGUMENT;
+  if (arm >= static_cast<size_t>(s->layout().arms()))
+    return report(s->last_error, sizeof s->last_error, SEMSAFE_ERR_INVALID_ARGUMENT, "semsafe_sim_events: arm %zu, the cell has %d arms", arm, s->layout().arms());
   *accumulated = s->sim.events(static_cast<int>(arm)).accumulated;
   return SEMSAFE_OK;
 }

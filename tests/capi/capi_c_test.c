@@ -190,6 +190,7 @@ static void test_filter_bad_input(const semsafe_cell_t* cell) {
   semsafe_nominal_default(&nom);
   CHECK(semsafe_filter_row_name(f, 0) == NULL); /* before any step */
   CHECK_STATUS(semsafe_filter_row_info(f, 0, NULL, NULL), SEMSAFE_ERR_WRONG_STATE);
+  CHECK(strstr(semsafe_filter_last_error(f), "no step yet") != NULL); /* every failing call says why */
   CHECK_STATUS(semsafe_filter_nominal_command(f, cmd, N), SEMSAFE_ERR_WRONG_STATE);
   CHECK_STATUS(semsafe_filter_step(f, q, qd, N, &nom, cmd, N), SEMSAFE_OK);
   CHECK(strcmp(semsafe_filter_last_error(f), "") == 0);
@@ -394,6 +395,7 @@ static void test_sim_bad_input(const semsafe_cell_t* cell) {
   CHECK_STATUS(semsafe_sim_tcp_pose(sim, 1, p, R), SEMSAFE_OK);
   CHECK(fabs(R[0] * R[0] + R[1] * R[1] + R[2] * R[2] - 1.0) < 1e-9);
   CHECK_STATUS(semsafe_sim_tcp_pose(sim, 2, p, R), SEMSAFE_ERR_INVALID_ARGUMENT);
+  CHECK(strstr(semsafe_sim_last_error(sim), "arm 2, the cell has 2 arms") != NULL);
   CHECK_STATUS(semsafe_sim_events(sim, 0, &ev), SEMSAFE_OK);
   CHECK_STATUS(semsafe_sim_events(sim, 7, &ev), SEMSAFE_ERR_INVALID_ARGUMENT);
   CHECK_STATUS(semsafe_sim_events(sim, 0, NULL), SEMSAFE_ERR_NULL_ARGUMENT);
@@ -1348,6 +1350,7 @@ static void test_runtime_settings(const semsafe_cell_t* cell, const char* models
   CHECK_STATUS(semsafe_filter_update_settings(NULL, &got), SEMSAFE_ERR_NULL_ARGUMENT);
   got.struct_size = 8;
   CHECK_STATUS(semsafe_filter_get_settings(f, &got), SEMSAFE_ERR_INVALID_ARGUMENT);
+  CHECK(strstr(semsafe_filter_last_error(f), "struct_size 8 is smaller than the oldest layout") != NULL);
   got.struct_size = sizeof got;
   CHECK_STATUS(semsafe_filter_get_settings(f, &got), SEMSAFE_OK);
   CHECK(got.kp_vel_task == 2.0 * s.kp_vel_task); /* the rejected updates changed nothing */
