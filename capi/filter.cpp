@@ -391,6 +391,10 @@ semsafe_status_t reject_input(FilterHandle& f, const semsafe::InputCheck& c, dou
         return f.reject(SEMSAFE_ERR_NOT_FINITE, command_out, n_out, "nominal.targets[%zu].rotation is not finite", i);
       return f.reject(SEMSAFE_ERR_NOT_FINITE, command_out, n_out, "%s[%zu] is not finite", semsafe::input_field_name(c.field), i);
     case InputProblem::kOutOfRange:
+      if (c.field == InputField::kQd)
+        return f.reject(SEMSAFE_ERR_INVALID_ARGUMENT, command_out, n_out,
+                        "qd[%zu] = %g rad/s is beyond twice the joint's velocity limit (|qd| <= %g): not a physical state", i, c.value,
+                        c.limit_hi);
       return f.reject(SEMSAFE_ERR_INVALID_ARGUMENT, command_out, n_out, "q[%zu] = %g rad is outside its range [%g, %g]", i, c.value,
                       c.limit_lo, c.limit_hi);
     case InputProblem::kNotRotation:

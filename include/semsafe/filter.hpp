@@ -108,12 +108,14 @@ enum class InputProblem : std::uint8_t {
   kNone,
   kSize,         // wrong size (value: the size given, limit_hi: the size expected)
   kNotFinite,    // NaN or ±∞
-  kOutOfRange,   // a joint position outside [limit_lo, limit_hi] by more than JointLayout::kPositionTolerance
+  kOutOfRange,   // q: a joint position outside [limit_lo, limit_hi] by more than JointLayout::kPositionTolerance;
+                 // qd: a joint velocity beyond ±kImpossibleVelocityFactor × its limit (no physical state)
   kNotRotation,  // a target rotation that is not orthonormal with det +1 (tolerance kRotationTolerance)
   kResult,       // the input passed, but the step produced a non-finite command: rejected as well
 };
 struct InputCheck {
   static constexpr double kRotationTolerance = 1e-6;
+  static constexpr double kImpossibleVelocityFactor = 2.0;
   StepStatus status = StepStatus::kOk;
   InputField field = InputField::kNone;
   InputProblem problem = InputProblem::kNone;

@@ -69,6 +69,9 @@ InputCheck validate_step_input(const JointLayout& layout, const Eigen::Ref<const
     if (!std::isfinite(qd[i])) return problem(InputField::kQd, InputProblem::kNotFinite, i, qd[i]);
     if (!layout.position_in_range(i, q[i]))
       return problem(InputField::kQ, InputProblem::kOutOfRange, i, q[i], layout.position_min()[i], layout.position_max()[i]);
+    // a joint moving at more than twice its velocity limit is no physical state: a sensor fault
+    const double qd_bound = InputCheck::kImpossibleVelocityFactor * layout.velocity_max()[i];
+    if (std::abs(qd[i]) > qd_bound) return problem(InputField::kQd, InputProblem::kOutOfRange, i, qd[i], -qd_bound, qd_bound);
   }
   if (nom.posture.size() != 0) {
     if (nom.posture.size() != n) return size_problem(InputField::kPosture, nom.posture.size(), n);

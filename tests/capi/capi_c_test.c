@@ -200,6 +200,13 @@ static void test_filter_bad_input(const semsafe_cell_t* cell) {
   CHECK_STATUS(semsafe_filter_step(f, NULL, qd, N, &nom, cmd, N), SEMSAFE_ERR_NULL_ARGUMENT);
   CHECK(memcmp(cmd, safe, sizeof safe) == 0); /* the previous safe command, not garbage */
   CHECK(strstr(semsafe_filter_last_error(f), "q is NULL") != NULL);
+  {
+    double fast[N];
+    for (i = 0; i < N; ++i) fast[i] = 1e308;
+    CHECK_STATUS(semsafe_filter_step(f, q, fast, N, &nom, cmd, N), SEMSAFE_ERR_INVALID_ARGUMENT);
+    CHECK(memcmp(cmd, safe, sizeof safe) == 0);
+    CHECK(strstr(semsafe_filter_last_error(f), "qd[0] = 1e+308 rad/s is beyond twice the joint's velocity limit") != NULL);
+  }
   CHECK_STATUS(semsafe_filter_step(f, q, NULL, N, &nom, cmd, N), SEMSAFE_ERR_NULL_ARGUMENT);
   CHECK_STATUS(semsafe_filter_step(f, q, qd, N, NULL, cmd, N), SEMSAFE_ERR_NULL_ARGUMENT);
   CHECK_STATUS(semsafe_filter_step(f, q, qd, N, &nom, NULL, N), SEMSAFE_ERR_NULL_ARGUMENT);

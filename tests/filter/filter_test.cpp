@@ -208,19 +208,39 @@ TEST_P(BothLevels, InputCheckNamesTheFirstProblem) {
 
 // A finite but absurd state whose step cannot produce a finite command is rejected by the core
 // itself: the last safe command comes back and stays the last safe command.
-TEST(TorqueFilter, NonFiniteResultIsRejectedAndKeepsTheLastSafeCommand) {
+TEST(TorqueFilter, AnImpossibleVelocityIsRefusedBeforeTheStepRuns) {
   CellFilter f(cell(), FilterLevel::kTorque, {}, semsafe::testing::cell_environment());
   Eigen::VectorXd q = home(f), qd = Eigen::VectorXd::Zero(f.dof()), cmd(f.dof());
   Nominal nom;
   ASSERT_EQ(f.step(q, qd, nom, cmd), StepStatus::kOk);
   const Eigen::VectorXd safe = cmd;
   EXPECT_EQ(f.last_safe_command(), safe);
+  // 1e308 rad/s ran the whole step and ended in a non-finite command (a late rejection that had
+  // changed the filter's state); a velocity beyond twice the limit is no physical state and is
+  // refused before anything runs, at the first such joint, with the bound
   Eigen::VectorXd fast = Eigen::VectorXd::Constant(f.dof(), 1e308);
   ASSERT_EQ(f.step(q, fast, nom, cmd), StepStatus::kInvalidInput);
-  EXPECT_EQ(f.input_check().problem, InputProblem::kResult);
-  EXPECT_EQ(f.input_check().field, InputField::kCommand);
+  EXPECT_EQ(f.input_check().problem, InputProblem::kOutOfRange);
+  EXPECT_EQ(f.input_check().field, InputField::kQd);
+  EXPECT_EQ(f.input_check().index, 0);
+  const double vmax = f.layout().velocity_max()[0];
+  EXPECT_EQ(f.input_check().limit_hi, 2.0 * vmax);
   EXPECT_EQ(cmd, safe);
   EXPECT_EQ(f.last_safe_command(), safe);
+  // the bound itself: twice the limit passes, just beyond it does not
+  Eigen::VectorXd edge = Eigen::VectorXd::Zero(f.dof());
+  edge[3] = 2.0 * f.layout().velocity_max()[3];
+  EXPECT_EQ(validate_step_input(f.layout(), q, edge, nom, f.dof()).problem, InputProblem::kNone);
+  edge[3] = std::nextafter(edge[3], 1e9);
+  EXPECT_EQ(validate_step_input(f.layout(), q, edge, nom, f.dof()).index, 3);
+  // and the filter's next good step is the step of a filter that never saw the bad one
+  CellFilter ref(cell(), FilterLevel::kTorque, {}, semsafe::testing::cell_environment());
+  Eigen::VectorXd c1(f.dof()), c2(f.dof());
+  ASSERT_EQ(ref.step(q, qd, nom, c2), StepStatus::kOk);
+  Eigen::VectorXd qd1 = Eigen::VectorXd::Constant(f.dof(), 0.1);
+  ASSERT_EQ(f.step(q, qd1, nom, c1), StepStatus::kOk);
+  ASSERT_EQ(ref.step(q, qd1, nom, c2), StepStatus::kOk);
+  EXPECT_EQ(c1, c2);
 }
 
 // Capacities are fixed at set-up: the run-time settings do not reach them.
