@@ -14,6 +14,16 @@
 
 namespace fuzz {
 
+// A C ABI input struct followed by 4096 zero bytes — the most any struct_size makes the library
+// read (above that it refuses the size unread) — so that a fuzzed struct_size stays inside the
+// caller's memory, as the ABI's contract asks of every caller: value-initialise with {}.
+template <class T>
+struct Padded {
+  T value;
+  unsigned char tail[4096];
+};
+
+
 inline std::string text(const uint8_t* data, size_t size) { return std::string(reinterpret_cast<const char*>(data), size); }
 
 // A per-process scratch file holding the input (the file loaders take paths).

@@ -109,7 +109,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
       ru.radius_m = r.real();
       ru.v_max_mps = r.real();
     }
-    semsafe_scene_desc_t d;
+    fuzz::Padded<semsafe_scene_desc_t> padded_d{};
+    semsafe_scene_desc_t& d = padded_d.value;
     semsafe_scene_desc_default(&d);
     d.objects = obj.data();
     d.object_count = n_obj;

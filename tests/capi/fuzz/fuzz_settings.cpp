@@ -8,7 +8,8 @@
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   fuzz::Reader r{data, size};
-  semsafe_filter_settings_t s;
+  fuzz::Padded<semsafe_filter_settings_t> padded_s{};
+  semsafe_filter_settings_t& s = padded_s.value;
   semsafe_filter_settings_default(&s);
   const uint8_t mode = r.get<uint8_t>();
   if (mode & 1) {  // overwrite the whole struct with raw bytes
@@ -21,7 +22,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     s.max_rows = (mode & 8) ? r.get<int16_t>() : s.max_rows;
     s.max_obstacles = r.get<uint8_t>() % 8;
   }
-  semsafe_environment_t env;
+  fuzz::Padded<semsafe_environment_t> padded_env{};
+  semsafe_environment_t& env = padded_env.value;
   semsafe_environment_default(&env);
   env.table = r.get<uint8_t>() & 1;
   env.workspace_enabled = r.get<uint8_t>() & 1;

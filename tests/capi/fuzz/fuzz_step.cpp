@@ -42,7 +42,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     for (double& v : t[a].linear_velocity) v = (r.get<uint8_t>() & 1) ? r.real() : 0.0;
     for (double& v : t[a].angular_velocity) v = (r.get<uint8_t>() & 1) ? r.real() : 0.0;
   }
-  semsafe_nominal_t nom;
+  fuzz::Padded<semsafe_nominal_t> padded_nom{};
+  semsafe_nominal_t& nom = padded_nom.value;
   semsafe_nominal_default(&nom);
   nom.source = r.get<uint8_t>() % 3;
   nom.joint_command = (r.get<uint8_t>() & 7) ? jc : nullptr;
