@@ -57,15 +57,7 @@ struct FilterGains : BarrierParams {
   // Torque level: use the period's mean acceleration under the held command (predicted one
   // period ahead with the previous command) instead of the instantaneous one in every row.
   bool sampled_data_correction = true;
-  // Velocity level: how long the plant's velocity loop takes to follow a command step [s] (its
-  // first-order time constant; 0 = within one control period). The command always changes by at
-  // most acceleration_max · period_s per step (from the previous command, or from the measured q̇
-  // when the plant lags), so a loop with this time constant trails it by at most
-  // acceleration_max · velocity_tracking_time_s without saturating; a measured q̇ further than
-  // 1.5 · acceleration_max · max(period_s, this) + 1e-3 rad/s from the previous command is
-  // diagnosed (Diagnostics::plant_lagging). Set it to the plant's own value (the built-in
-  // simulator: 1 / velocity_bandwidth_rad_s).
-  double velocity_tracking_time_s = 0.0;
+  // velocity_tracking_time_s (velocity level): in the BarrierParams base.
 };
 
 // Capacities and structure, fixed at set-up: the row storage, the QP's iteration cap and the

@@ -93,9 +93,10 @@ void BarrierContext::set_environment(Environment e) {
 }
 
 void BarrierContext::update(const Eigen::VectorXd& q_in, const Eigen::VectorXd& qd_in, const Eigen::VectorXd* previous_command,
-                            double period_s, bool sampled_data_correction) noexcept {
+                            double period_s_in, bool sampled_data_correction) noexcept {
   q = &q_in;
   qd = &qd_in;
+  period_s = period_s_in;
   for (ArmContext& a : arms) {
     Data& d = *a.data;
     const auto qa = q_in.segment(a.offset, a.dof);

@@ -68,8 +68,9 @@ void SemanticRowBuilder::distance_row(const BarrierContext& ctx, const geometry:
 // arm's momentum: the link CoMs weighted by their masses) bounded per world axis,
 // sign·s_axis ≤ v_allow: rows ∓(∂s/∂q̇) q̇ ≥ −v_allow (velocity level), or the relative-degree-one
 // barrier on h = v_allow ∓ s_axis (torque level). v_allow_rate: d v_allow/dt when the bound itself
-// changes with the motion (speed_near outside its radius), entering the torque-level barrier as
-// ḣ = v̇_allow − sign·ṡ_axis.
+// changes with the motion (speed_near outside its radius) or with time (a stale scene), entering
+// the torque-level barrier as ḣ = v̇_allow − sign·ṡ_axis; at velocity level a falling bound is
+// taken at the end of the period (v_allow_rate is then the worst case over it).
 void SemanticRowBuilder::speed_rows(const BarrierContext& ctx, int arm_index, std::span<const WeightedPoint> pts, double v_allow,
                                     const char* rule_name, double v_allow_rate, RowEmitter& out, double v_rule) noexcept {
   const BarrierParams& s = out.params();
@@ -96,9 +97,15 @@ void SemanticRowBuilder::speed_rows(const BarrierContext& ctx, int arm_index, st
     const ClassK& ck = s.class_k[static_cast<std::size_t>(BarrierCategory::kSemantic)];
     if (!torque) {
       // the commanded speed, the fraction ε inside the bound: the drive follows q̇_cmd within a
-      // period, not exactly, and the measured speed is what the rule is about
+      // period, not exactly, and the measured speed is what the rule is about. The command holds
+      // over the period, so a falling bound is the one at its end; a first-order loop of time
+      // constant τ ends the period at α u + (1 − α) q̇ (α = 1 − e^(−dt/τ)), so a measured speed
+      // above the bound is taken down by a command below it: row −grad·u ≥ (−v_end + (1 − α) s)/α
+      const double dt = ctx.period_s, tau = s.velocity_tracking_time_s;
+      const double alpha = tau > 0.0 && dt > 0.0 ? -std::expm1(-dt / tau) : 1.0;
+      const double v_end = std::max(0.0, v_allow + std::min(0.0, v_allow_rate) * dt);
       rows.A.row(row) = -grad.transpose();
-      rows.b[row] = -(1.0 - s.semantic_speed_robustness) * v_allow;
+      rows.b[row] = (-(1.0 - s.semantic_speed_robustness) * v_end + (1.0 - alpha) * sign * vel[axis]) / alpha;
     } else {
       // ḣ = −sign·ṡ_axis = −grad M⁻¹(Γ − nle) − sign·(Σ wᵢ J̇q̇ᵢ)_axis ≥ −γ (h − ε v_allow): the row
       // acts the fraction ε = semantic_speed_robustness of the bound inside it

@@ -74,8 +74,13 @@ void SemanticRowBuilder::rule_rows(const BarrierContext& ctx, const sem::Compile
       const double v = rule.v_max_mps * tight_.scale + blend;
       // outside the radius the bound shrinks as the TCP approaches: v̇ = blend · ṙ, ṙ = n·v_tcp;
       // a stale scene's speed scale shrinks it at its rate
-      const double v_rate = (r.distance > rule.radius_m ? s.speed_blend_per_m * r.normal.dot(point_velocity(*aw.model, *aw.data, tcp_link, p).head<3>())
-                                                        : 0.0) +
+      // velocity level: the command holds over the period while the TCP closes in by at most
+      // v·dt, so the rate is the worst case over the period (the bound at its end, not its start)
+      const double dt = ctx.period_s;
+      const double approach = torque || !(dt > 0.0) ? 0.0 : std::min(blend, s.speed_blend_per_m * v * dt) / dt;
+      const double v_rate = (torque && r.distance > rule.radius_m
+                                 ? s.speed_blend_per_m * r.normal.dot(point_velocity(*aw.model, *aw.data, tcp_link, p).head<3>())
+                                 : -approach) +
                             rule.v_max_mps * tight_.scale_rate;
       const WeightedPoint wp{tcp_link, p, 1.0};
       speed_rows(ctx, arm, std::span<const WeightedPoint>(&wp, 1), v / std::sqrt(3.0), rname, v_rate / std::sqrt(3.0), out,

@@ -89,6 +89,18 @@ set_tests_properties(soak_regression_stale_self PROPERTIES LABELS "conformance;s
 add_test(NAME soak_regression_moving_recovery COMMAND $<TARGET_FILE:semsafe-soak> --family moving_object --seed 1026 --episodes 1
                                   --level torque --jobs 1 --no-traces --out ${_out}/soak_regression_moving_recovery --fail-on violations)
 set_tests_properties(soak_regression_moving_recovery PROPERTIES LABELS "conformance;soak" TIMEOUT 300)
+# Velocity level, speed_near: the rows bounded the commanded speed with the allowance at the start
+# of the period, while the first-order drive ends the period between the measured and the commanded
+# speed and the TCP closes in on the object meanwhile; the measured speed went 4 mm/s past the
+# bound for 24 steps (random_rules, seed 2800) and 1 mm/s for 14 (keep_out_target, seed 2482),
+# with neither slack nor fallback (now the rows bound the speed the drive reaches by the period's end).
+foreach(_case "random_rules;2800" "keep_out_target;2482")
+  list(GET _case 0 _fam)
+  list(GET _case 1 _seed)
+  add_test(NAME soak_regression_speed_${_fam} COMMAND $<TARGET_FILE:semsafe-soak> --family ${_fam} --seed ${_seed} --episodes 1
+                                    --level velocity --jobs 1 --no-traces --out ${_out}/soak_regression_speed_${_fam} --fail-on violations)
+  set_tests_properties(soak_regression_speed_${_fam} PROPERTIES LABELS "conformance;soak" TIMEOUT 300)
+endforeach()
 # The worst-episode images: the soak's geometry frames and both renderers (Debian's python3 with
 # matplotlib, installed by scripts/setup-deps.sh).
 add_test(NAME soak_episode_images COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_soak_images.py $<TARGET_FILE:semsafe-soak>

@@ -73,6 +73,7 @@ class BarrierContext {
   std::vector<double> obstacle_radius;   // bounding sphere of each static obstacle about its centroid
   const Eigen::VectorXd* q = nullptr;    // the state of the last update()
   const Eigen::VectorXd* qd = nullptr;
+  double period_s = 0.0;                 // the control period of the last update() [s]
 
  private:
   void update_bodies(std::vector<geometry::Capsule>& out, bool ahead) noexcept;

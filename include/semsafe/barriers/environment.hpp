@@ -94,6 +94,16 @@ struct BarrierParams {
   // held at its limit; the judge measured 0.14 mrad past it without). h in the diagnostics is the
   // rule's own value. Not in the C ABI settings struct (the default applies there).
   double semantic_tilt_robustness_rad = 1e-3;
+  // Velocity level: how long the plant's velocity loop takes to follow a command step [s] (its
+  // first-order time constant; 0 = within one control period). The command always changes by at
+  // most acceleration_max · period_s per step (from the previous command, or from the measured q̇
+  // when the plant lags), so a loop with this time constant trails it by at most
+  // acceleration_max · velocity_tracking_time_s without saturating; a measured q̇ further than
+  // 1.5 · acceleration_max · max(period_s, this) + 1e-3 rad/s from the previous command is
+  // diagnosed (Diagnostics::plant_lagging). Set it to the plant's own value (the built-in
+  // simulator: 1 / velocity_bandwidth_rad_s). The speed rows bound the speed such a loop reaches
+  // by the end of the period, v(t+dt) = α u + (1 − α) q̇, α = 1 − exp(−period_s / this).
+  double velocity_tracking_time_s = 0.0;
   // UR-style reduced mode switch (operator or safety input): when true every arm uses the scene's
   // reduced limit set.
   bool reduced_mode = false;
