@@ -256,8 +256,8 @@ typedef struct semsafe_filter_settings_t {
   /* --- appended in 0.1 --- */
   double velocity_tracking_time_s;   /* velocity level: the plant's velocity-loop time constant [s] ([0, 1]; default 0 = follows
                                         within one period). The command changes by at most acceleration_max · period_s per step;
-                                        this sets how far q̇ may trail it before plant_lagging is reported, and the speed
-                                        rows bound the speed such a loop reaches by the end of the period */
+                                        this sets how far q̇ may trail it before plant_lagging is reported, and every
+                                        row bounds the velocity such a loop reaches by the end of the period */
 } semsafe_filter_settings_t;
 /* Fills the defaults of the C++ FilterSettings (and struct_size). NULL is ignored. [rt] */
 SEMSAFE_API void semsafe_filter_settings_default(semsafe_filter_settings_t* settings);

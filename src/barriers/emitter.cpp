@@ -1,5 +1,6 @@
 // The row emitter (storage, the velocity/torque row rules, the M⁻¹ map) and the per-step loop
 // over the planned rows.
+#include <cmath>
 #include <algorithm>
 #include <cstring>
 
@@ -26,7 +27,9 @@ void RowEmitter::configure(RowPlan& plan, int max_semantic_rows, int n, FilterLe
   semantic_rows_ = semantic_rows_dropped_ = 0;
 }
 
-void RowEmitter::begin() noexcept {
+void RowEmitter::begin(double period_s) noexcept {
+  const double tau = params_ ? params_->velocity_tracking_time_s : 0.0;
+  follow_ = level_ == FilterLevel::kVelocity && tau > 0.0 && period_s > 0.0 ? -std::expm1(-period_s / tau) : 1.0;
   rows_.clear();
   std::fill(to_map_.begin(), to_map_.end(), std::uint8_t{0});
   grad_.setZero();

@@ -101,9 +101,8 @@ void SemanticRowBuilder::speed_rows(const BarrierContext& ctx, int arm_index, st
       // over the period, so a falling bound is the one at its end; a first-order loop of time
       // constant τ ends the period at α u + (1 − α) q̇ (α = 1 − e^(−dt/τ)), so a measured speed
       // above the bound is taken down by a command below it: row −grad·u ≥ (−v_end + (1 − α) s)/α
-      const double dt = ctx.period_s, tau = s.velocity_tracking_time_s;
-      const double alpha = tau > 0.0 && dt > 0.0 ? -std::expm1(-dt / tau) : 1.0;
-      const double v_end = std::max(0.0, v_allow + std::min(0.0, v_allow_rate) * dt);
+      const double alpha = out.plant_follow();
+      const double v_end = std::max(0.0, v_allow + std::min(0.0, v_allow_rate) * ctx.period_s);
       rows.A.row(row) = -grad.transpose();
       rows.b[row] = (-(1.0 - s.semantic_speed_robustness) * v_end + (1.0 - alpha) * sign * vel[axis]) / alpha;
     } else {

@@ -110,7 +110,7 @@ StepStatus CellFilter::Impl::reject(Eigen::Ref<Eigen::VectorXd> cmd) noexcept {
 }
 
 bool CellFilter::Impl::build_rows() noexcept {
-  out.begin();
+  out.begin(s.period_s);
   if (!barriers::build_planned_rows(ctx, plan, last_safe, out)) return false;
   diag.scene_stale = false;
   diag.scene_sequence = 0;

@@ -94,12 +94,14 @@ set_tests_properties(soak_regression_moving_recovery PROPERTIES LABELS "conforma
 # speed and the TCP closes in on the object meanwhile; the measured speed went 4 mm/s past the
 # bound for 24 steps (random_rules, seed 2800) and 1 mm/s for 14 (keep_out_target, seed 2482),
 # with neither slack nor fallback (now the rows bound the speed the drive reaches by the period's end).
-foreach(_case "random_rules;2800" "keep_out_target;2482")
+# And every velocity-level row bounded u alone: a gripper sliding along an obstacle with its
+# command ramping went 0.3 mm into it for 30 steps while u met every row (swap_holding, seed 5761).
+foreach(_case "random_rules;2800" "keep_out_target;2482" "swap_holding;5761")
   list(GET _case 0 _fam)
   list(GET _case 1 _seed)
-  add_test(NAME soak_regression_speed_${_fam} COMMAND $<TARGET_FILE:semsafe-soak> --family ${_fam} --seed ${_seed} --episodes 1
-                                    --level velocity --jobs 1 --no-traces --out ${_out}/soak_regression_speed_${_fam} --fail-on violations)
-  set_tests_properties(soak_regression_speed_${_fam} PROPERTIES LABELS "conformance;soak" TIMEOUT 300)
+  add_test(NAME soak_regression_velocity_${_fam} COMMAND $<TARGET_FILE:semsafe-soak> --family ${_fam} --seed ${_seed} --episodes 1
+                                    --level velocity --jobs 1 --no-traces --out ${_out}/soak_regression_velocity_${_fam} --fail-on violations)
+  set_tests_properties(soak_regression_velocity_${_fam} PROPERTIES LABELS "conformance;soak" TIMEOUT 300)
 endforeach()
 # The worst-episode images: the soak's geometry frames and both renderers (Debian's python3 with
 # matplotlib, installed by scripts/setup-deps.sh).

@@ -42,7 +42,8 @@ struct Digest {
 // Episode but the Scenario (the same targets, plant settings and digest definition as EpisodeStats).
 Digest cpp_reference(const Scenario& sc, const Environment& env, FilterLevel level, FilterMode mode) {
   const Cell& cell = cell_file().cell();
-  const FilterSettings settings;
+  FilterSettings settings;
+  settings.velocity_tracking_time_s = 1.0 / 500.0;  // the plant's velocity loop below, as Episode tells its filter
   CellFilter filter(cell, level, settings, env);
   sem::SceneBuffer buffer(sem::SceneCapacity{}, 1e9);
   // as Episode does: Sem-CBF gets the scene and its rules, Geo-CBF the scene's geometry (held

@@ -78,7 +78,10 @@ double body_reach(const BarrierContext& ctx, const CollisionBody& b) noexcept;
 
 // --- the row emitter -------------------------------------------------------------------------------
 // Storage for the rows of one step and the rules that turn barrier terms into rows:
-//   velocity: ∂h/∂q · u ≥ −γ h − ḣ_extra
+//   velocity: ∂h/∂q · (α u + (1 − α) q̇) ≥ −γ h − ḣ_extra, the velocity a first-order drive of
+//             time constant τ = velocity_tracking_time_s reaches by the end of the period from the
+//             measured q̇ (α = 1 − e^(−dt/τ); α = 1, the row on u alone, for τ = 0), with
+//             γ × recovery_gain while h < 0
 //   torque:   ∂h/∂q M⁻¹ Γ ≥ −γ₂(ḣ + γ₁h) − γ₁ḣ − bias + ∂h/∂q M⁻¹ nle − ∂h/∂q q̈_corr
 //             with γ₂ × recovery_gain while h₂ = ḣ + γ₁h < 0 (an extended class-K function steeper
 //             below zero: a region that jumped towards the body is met at once, not in 1/γ₂)
@@ -92,7 +95,11 @@ class RowEmitter {
   // `params` must outlive the emitter (it is read at every emit).
   void configure(RowPlan& plan, int max_semantic_rows, int n, FilterLevel level, const BarrierParams* params);
 
-  void begin() noexcept;  // a new step: no rows, grad zero, no C_sem rows
+  // A new step of period `period_s`: no rows, grad zero, no C_sem rows; α from the period and
+  // velocity_tracking_time_s.
+  void begin(double period_s) noexcept;
+  // Velocity level: the share α of a command step the drive follows within the period (1 = all).
+  double plant_follow() const noexcept { return follow_; }
   Eigen::VectorXd& grad() noexcept { return grad_; }
   RowSet& rows() noexcept { return rows_; }
   const RowSet& rows() const noexcept { return rows_; }
@@ -107,7 +114,8 @@ class RowEmitter {
     double* dst = rows_.A.data() + r;
     const Eigen::Index ld = rows_.A.outerStride();
     if (level_ == FilterLevel::kVelocity) {
-      rows_.b[r] = -k.gamma * h - hdot_extra;
+      rows_.b[r] = -(h < 0.0 ? k.gamma * params_->recovery_gain : k.gamma) * h - hdot_extra;
+      if (follow_ < 1.0) rows_.b[r] = (rows_.b[r] - (1.0 - follow_) * grad_.dot(qd)) / follow_;
     } else {
       const double hdot = grad_.dot(qd) + hdot_extra;
       const double h2 = hdot + k.gamma1 * h;
@@ -145,6 +153,7 @@ class RowEmitter {
   int max_semantic_rows_ = 0;
   int semantic_rows_ = 0, semantic_rows_dropped_ = 0;
   int n_ = 0;
+  double follow_ = 1.0;
   FilterLevel level_ = FilterLevel::kVelocity;
   const BarrierParams* params_ = nullptr;
 };

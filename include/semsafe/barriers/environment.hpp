@@ -53,6 +53,7 @@ struct BarrierParams {
   // Torque level: rows closer than this [m] get the exact drift term (witness sliding, normal
   // turning) by a directional difference; farther rows, far from active, keep the point term.
   double exact_drift_distance_m = 0.25;
+  // Velocity level: the factor on γ while a row's h is negative (after a forced violation).
   // Torque level: the factor on γ₂ while a row's h₂ = ḣ + γ₁h is negative (≥ 1). h₂ < 0 happens
   // only after an exogenous jump — a scene object that starts moving towards the body, a rule or
   // a tightening that appears, a nominal fault — and with γ₂ alone h₂ returns over 1/γ₂ while h
@@ -101,8 +102,8 @@ struct BarrierParams {
   // acceleration_max · velocity_tracking_time_s without saturating; a measured q̇ further than
   // 1.5 · acceleration_max · max(period_s, this) + 1e-3 rad/s from the previous command is
   // diagnosed (Diagnostics::plant_lagging). Set it to the plant's own value (the built-in
-  // simulator: 1 / velocity_bandwidth_rad_s). The speed rows bound the speed such a loop reaches
-  // by the end of the period, v(t+dt) = α u + (1 − α) q̇, α = 1 − exp(−period_s / this).
+  // simulator: 1 / velocity_bandwidth_rad_s). Every velocity-level row bounds the velocity such a
+  // loop reaches by the end of the period, α u + (1 − α) q̇, α = 1 − exp(−period_s / this).
   double velocity_tracking_time_s = 0.0;
   // UR-style reduced mode switch (operator or safety input): when true every arm uses the scene's
   // reduced limit set.
