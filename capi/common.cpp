@@ -95,6 +95,7 @@ const char* semsafe_status_string(semsafe_status_t status) {
     case SEMSAFE_ERR_INTERNAL: return "SEMSAFE_ERR_INTERNAL: internal error (please report)";
     case SEMSAFE_ERR_OUT_OF_MEMORY: return "SEMSAFE_ERR_OUT_OF_MEMORY: memory allocation failed";
     case SEMSAFE_ERR_WRONG_STATE: return "SEMSAFE_ERR_WRONG_STATE: the call is not valid in the object's current state";
+    case SEMSAFE_ERR_PROTECTIVE_STOP: return "SEMSAFE_ERR_PROTECTIVE_STOP: a protective stop is latched; the command brakes until semsafe_filter_reset_protective_stop()";
     case SEMSAFE_STATUS_FORCE_INT32:
     case SEMSAFE_STATUS_FORCE_INT32_MIN: break;
   }

@@ -118,6 +118,9 @@ semsafe::FilterSettings convert(const semsafe_filter_settings_t& in) {
       fail(SEMSAFE_ERR_INVALID_ARGUMENT, "settings.velocity_tracking_time_s must be in [0, 1] s");
     s.velocity_tracking_time_s = in.velocity_tracking_time_s;
   }
+  // ranges: validate_settings below
+  if (SEMSAFE_HAS_FIELD(semsafe_filter_settings_t, size, protective_stop_after)) s.protective_stop_after = in.protective_stop_after;
+  if (SEMSAFE_HAS_FIELD(semsafe_filter_settings_t, size, brake_damping)) s.brake_damping = in.brake_damping;
   if (in.max_obstacles > 4096 || in.max_moving_obstacles > 4096)
     fail(SEMSAFE_ERR_INVALID_ARGUMENT, "settings.max_obstacles / max_moving_obstacles must be in [0, 4096]");
   try {
@@ -162,6 +165,8 @@ semsafe_filter_settings_t to_c(const semsafe::FilterSettings& s, std::size_t max
   out.max_semantic_rows = s.max_semantic_rows;
   out.semantic_speed_robustness = s.semantic_speed_robustness;
   out.velocity_tracking_time_s = s.velocity_tracking_time_s;
+  out.protective_stop_after = s.protective_stop_after;
+  out.brake_damping = s.brake_damping;
   return out;
 }
 
@@ -405,7 +410,7 @@ semsafe_status_t reject_input(FilterHandle& f, const semsafe::InputCheck& c, dou
                       semsafe::input_field_name(c.field), c.value, c.limit_hi);
     case InputProblem::kResult:
       return f.reject(SEMSAFE_ERR_INVALID_ARGUMENT, command_out, n_out,
-                      "the step produced a non-finite command from this input (the last safe command is returned)");
+                      "the step produced a non-finite command from this input (the braking command is returned)");
     case InputProblem::kNone: break;
   }
   return f.reject(SEMSAFE_ERR_INVALID_ARGUMENT, command_out, n_out, "the filter rejected the input");
@@ -420,6 +425,10 @@ semsafe_status_t semsafe_filter_step(semsafe_filter_t* f_, const double* q, cons
   auto* f = H(f_);
   if (f == nullptr) return SEMSAFE_ERR_NULL_ARGUMENT;
   const size_t dof = f->n();
+  // what a rejection before the core may brake with (arrays of the cell's length only)
+  f->step_q = n == dof ? q : nullptr;
+  f->step_qd = n == dof ? qd : nullptr;
+  f->core_braked = false;
   if (command_out == nullptr) return f->reject(SEMSAFE_ERR_NULL_ARGUMENT, nullptr, 0, "command_out is NULL");
   if (n_out != dof)
     return f->reject(SEMSAFE_ERR_SIZE_MISMATCH, command_out, n_out, "n_out = %zu, the cell has %zu joints", n_out, dof);
@@ -442,10 +451,30 @@ semsafe_status_t semsafe_filter_step(semsafe_filter_t* f_, const double* q, cons
   const auto N = static_cast<Eigen::Index>(dof);
   const Eigen::Map<const Eigen::VectorXd> qm(q, N), qdm(qd, N);
   Eigen::Map<Eigen::VectorXd> cm(command_out, N);
-  if (f->filter.step(qm, qdm, *nom, cm) != semsafe::StepStatus::kOk) return reject_input(*f, f->filter.input_check(), command_out, n_out);
+  const semsafe::StepStatus core = f->filter.step(qm, qdm, *nom, cm);
+  if (core == semsafe::StepStatus::kProtectiveStop) {
+    f->last_status = SEMSAFE_ERR_PROTECTIVE_STOP;
+    format(f->last_error, sizeof f->last_error,
+           "semsafe_filter_step: a protective stop is latched (%d consecutive rejected steps); the command brakes until "
+           "semsafe_filter_reset_protective_stop()",
+           f->filter.diagnostics().consecutive_rejections);
+    return SEMSAFE_ERR_PROTECTIVE_STOP;
+  }
+  if (core != semsafe::StepStatus::kOk) {
+    f->core_braked = true;  // the core wrote the braking command and counted the rejection
+    return reject_input(*f, f->filter.input_check(), command_out, n_out);
+  }
   f->last_status = SEMSAFE_OK;
   f->last_error[0] = '\0';
   ++f->steps;
+  return SEMSAFE_OK;
+}
+
+semsafe_status_t semsafe_filter_reset_protective_stop(semsafe_filter_t* f_) {
+  auto* f = H(f_);
+  if (f == nullptr) return SEMSAFE_ERR_NULL_ARGUMENT;
+  f->filter.reset_protective_stop();
+  f->last_error[0] = '\0';
   return SEMSAFE_OK;
 }
 
@@ -484,6 +513,9 @@ semsafe_status_t semsafe_filter_get_diagnostics(const semsafe_filter_t* f_, sems
   full.semantic_rows_dropped = f->steps > 0 ? d.semantic_rows_dropped : 0;
   full.plant_lagging = f->steps > 0 && accepted && d.plant_lagging ? 1 : 0;
   full.tracking_error = f->steps > 0 ? d.tracking_error : 0.0;
+  full.protective_stop = d.protective_stop ? 1 : 0;
+  full.consecutive_rejections = d.consecutive_rejections;
+  full.braking = d.braking ? 1 : 0;
   // only the fields the caller's layout has are written (an older, shorter struct stays intact)
   std::memcpy(out, &full, std::min<std::size_t>(size, sizeof full));
   out->struct_size = size;

@@ -168,6 +168,12 @@ struct FilterHandle {
   semsafe::Nominal nom_free;     // posture empty (= the first q seen)
   semsafe_status_t last_status = SEMSAFE_ERR_WRONG_STATE;  // no step yet
   uint64_t steps = 0, rejected = 0;
+  // the step in progress: its q / qd when of the cell's length (else NULL), and whether the core
+  // already braked (a rejection it found itself)
+  const double* step_q = nullptr;
+  const double* step_qd = nullptr;
+  bool core_braked = false;
+  Eigen::VectorXd scratch_cmd;  // the braking command nobody can receive (command_out unusable)
   mutable char last_error[kErrorCapacity] = {0};  // mutable: const getters report their failures too
 
   explicit FilterHandle(semsafe::CellFilter f) : filter(std::move(f)) {
@@ -177,6 +183,7 @@ struct FilterHandle {
       nm->joint_command = Eigen::VectorXd::Zero(layout().dof());
     }
     nom_posture.posture = Eigen::VectorXd::Zero(layout().dof());
+    scratch_cmd = Eigen::VectorXd::Zero(layout().dof());
     gravity_ws.reserve(c.robots.size());
     for (const auto& robot : c.robots) gravity_ws.emplace_back(robot.model);
   }
@@ -187,12 +194,15 @@ struct FilterHandle {
   const semsafe::JointLayout& layout() const noexcept { return filter.layout(); }
   std::size_t n() const noexcept { return static_cast<std::size_t>(filter.dof()); }
 
-  // Rejects a step: the filter's last safe command out (the core keeps it), message, counters. [rt]
+  // Rejects a step: the braking command out (the core's, from step_q / step_qd when usable; the
+  // core counts the rejection and may latch the protective stop), message, counters. [rt]
   semsafe_status_t reject(semsafe_status_t st, double* cmd, std::size_t n_out, const char* fmt, ...) noexcept
       __attribute__((format(printf, 5, 6))) {
-    const Eigen::VectorXd& last = filter.last_safe_command();
-    if (cmd != nullptr && n_out == n())
-      for (std::size_t i = 0; i < n_out; ++i) cmd[i] = last[static_cast<Eigen::Index>(i)];
+    if (!core_braked) {
+      const bool usable = cmd != nullptr && n_out == n();
+      Eigen::Map<Eigen::VectorXd> out(usable ? cmd : scratch_cmd.data(), static_cast<Eigen::Index>(n()));
+      filter.reject_step(step_q, step_qd, out);
+    }
     va_list ap;
     va_start(ap, fmt);
     char tmp[kErrorCapacity - 32];

@@ -58,9 +58,9 @@
  *   safety limits: NaN field, trigger normal/offset  SEMSAFE_ERR_NOT_FINITE; limit ≤ 0 or above its
  *   range, zero normal, empty or out-of-cell arm_mask, name of 0 or > 31 characters  INVALID_ARGUMENT;
  *   > 8 trigger planes  CAPACITY; triggers NULL with a count  NULL_ARGUMENT
- * A rejected semsafe_filter_step still writes the previous safe command into command_out when
- * command_out is usable (non-NULL, n_out == dof): the output is never NaN and never left stale-
- * uninitialised. Before the first accepted step the previous safe command is all zeros.
+ * A rejected semsafe_filter_step writes the braking command into command_out when command_out is
+ * usable (non-NULL, n_out == dof), and enough consecutive rejections latch a protective stop: see
+ * semsafe_filter_step for the state machine.
  */
 #ifndef SEMSAFE_H
 #define SEMSAFE_H
@@ -107,6 +107,8 @@ typedef enum semsafe_status_t {
   SEMSAFE_ERR_INTERNAL = 8,
   SEMSAFE_ERR_OUT_OF_MEMORY = 9,
   SEMSAFE_ERR_WRONG_STATE = 10, /* a call in the wrong order (e.g. row names before any step) */
+  SEMSAFE_ERR_PROTECTIVE_STOP = 11, /* semsafe_filter_step: a protective stop is latched; the command brakes
+                                       until semsafe_filter_reset_protective_stop() */
   /* Not statuses. The pair keeps every enum of this header 32-bit with every int32 value
    * representable, negative ones included, so that an unknown value from a caller (say -1) is
    * well-defined in C++ too and rejected as such (found by UBSan fuzzing). */
@@ -258,6 +260,11 @@ typedef struct semsafe_filter_settings_t {
                                         within one period). The command changes by at most acceleration_max · period_s per step;
                                         this sets how far q̇ may trail it before plant_lagging is reported, and every
                                         row bounds the velocity such a loop reaches by the end of the period */
+  /* --- appended in 0.1 --- */
+  int32_t protective_stop_after;     /* consecutive rejected steps that latch the protective stop ([0, 10⁶]; default 25 =
+                                        50 ms at 500 Hz; 0 = never latch, every rejection still brakes) */
+  double brake_damping;              /* torque-level braking: g + c − brake_damping · M(q) q̇ within the torque limits [1/s]
+                                        ([0, 1000]; default 50) */
 } semsafe_filter_settings_t;
 /* Fills the defaults of the C++ FilterSettings (and struct_size). NULL is ignored. [rt] */
 SEMSAFE_API void semsafe_filter_settings_default(semsafe_filter_settings_t* settings);
@@ -353,17 +360,42 @@ SEMSAFE_API void semsafe_task_target_set(semsafe_task_target_t* target, const do
 /* One control step. q [rad], qd [rad/s]: stacked joint state, n == dof each. nominal: see above.
  * command_out (n_out == dof) receives q̇* [rad/s] (velocity level) or Γ* [N·m] (torque level).
  * Returns SEMSAFE_OK when the inputs were accepted — the command is then the filtered one, whatever
- * the outcome (see semsafe_filter_get_diagnostics). On any rejection the previous safe command is
- * written to command_out (when usable), the message names the problem, and the filter's state is
- * unchanged. Not thread-safe per handle; [rt]: allocation-free, lock-free, no I/O, bounded. */
+ * the outcome (see semsafe_filter_get_diagnostics). Not thread-safe per handle; [rt]:
+ * allocation-free, lock-free, no I/O, bounded.
+ *
+ * Rejections and the protective stop (a state machine, UR-style):
+ *   RUNNING, input accepted ........ SEMSAFE_OK, the filtered command; rejection count back to 0
+ *   RUNNING, input rejected ........ the error (the message names the problem), the BRAKING command;
+ *                                    the count grows; at settings.protective_stop_after consecutive
+ *                                    rejections (default 25 = 50 ms) the filter enters STOPPED
+ *   STOPPED, any input ............. SEMSAFE_ERR_PROTECTIVE_STOP (usable input) or the input's error,
+ *                                    the BRAKING command
+ *   STOPPED, semsafe_filter_reset_protective_stop() ... RUNNING
+ * The braking command never replays a command open loop:
+ *   velocity level: from the measured qd (when finite and within twice the velocity limits; else from
+ *     the last command returned, which the drive follows) towards 0 by at most
+ *     acceleration_max · period_s per step;
+ *   torque level: g(q) + c(q, qd) − brake_damping · M(q) qd within the torque limits, at the measured
+ *     state when usable, else at the model's prediction of it (the last usable state carried forward
+ *     by the forward dynamics under the commands sent since) — also before the first accepted step:
+ *     gravity is compensated from the first usable q on. Only when no usable q was ever passed is
+ *     the torque command zero. Without measurements the hold is open loop and lasts as long as the
+ *     model matches the arm: a latched protective stop is the cue to engage the mechanical brakes.
+ * The braking command is written whenever command_out is usable (non-NULL, n_out == dof): the output
+ * is never NaN and never uninitialised. A rejection leaves the filter's other state (warm start,
+ * last safe command, nominal, the diagnostics other than the rejection fields) as it was, also when
+ * the input passed validation and the step produced a non-finite result. */
 SEMSAFE_API semsafe_status_t semsafe_filter_step(semsafe_filter_t* filter, const double* q, const double* qd, size_t n,
                                                  const semsafe_nominal_t* nominal, double* command_out, size_t n_out);
+/* Clears a latched protective stop and the rejection count: the next step runs the filter again.
+ * The caller decides when the cause is gone (on a UR, the operator's reset). NULL: SEMSAFE_ERR_NULL_ARGUMENT. [rt] */
+SEMSAFE_API semsafe_status_t semsafe_filter_reset_protective_stop(semsafe_filter_t* filter);
 
 typedef enum semsafe_outcome_t {
   SEMSAFE_OUTCOME_NOMINAL = 0,  /* no row active: command == nominal */
   SEMSAFE_OUTCOME_MODIFIED = 1, /* the QP with hard rows modified the command */
   SEMSAFE_OUTCOME_SLACK = 2,    /* hard QP infeasible; soft rows (eq 19) used */
-  SEMSAFE_OUTCOME_FALLBACK = 3  /* QP failed or input rejected; braking fallback / previous command */
+  SEMSAFE_OUTCOME_FALLBACK = 3  /* QP failed, input rejected or protective stop: a braking command */
 } semsafe_outcome_t;
 
 /* Diagnostics of the last step (output struct: set struct_size before the call; only the fields
@@ -398,6 +430,10 @@ typedef struct semsafe_diagnostics_t {
                                     + 1e-3 rad/s): a saturated or disturbed velocity loop; the command is then bounded from
                                     the measured q̇ instead of the previous command */
   double tracking_error;         /* velocity level: max over joints of |q̇ − previous command| [rad/s] */
+  /* --- appended in 0.1 --- (updated by rejected steps too; every field above describes the last accepted step) */
+  int32_t protective_stop;        /* 1: latched (semsafe_filter_step returns SEMSAFE_ERR_PROTECTIVE_STOP and brakes) */
+  int32_t consecutive_rejections; /* rejected steps since the last accepted one */
+  int32_t braking;                /* 1: the last step returned the braking command (rejected or stopped) */
 } semsafe_diagnostics_t;
 /* Copies the diagnostics of the last step. [rt] */
 SEMSAFE_API semsafe_status_t semsafe_filter_get_diagnostics(const semsafe_filter_t* filter, semsafe_diagnostics_t* out);

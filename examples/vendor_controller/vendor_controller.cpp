@@ -138,7 +138,7 @@ int main(int argc, char** argv) {
       const double t0 = now_s();
       const semsafe_status_t st = semsafe_filter_step(filter.p, q.data(), qd.data(), n, &nominal, command.data(), n);
       res.latency_s.push_back(now_s() - t0);                            // reserved: no allocation
-      if (st != SEMSAFE_OK) ++res.rejected;                             // command = previous safe command
+      if (st != SEMSAFE_OK) ++res.rejected;                             // command = the braking command
       semsafe_filter_get_diagnostics(filter.p, &diag);
       for (int c = 0; c < SEMSAFE_CATEGORY_COUNT; ++c) res.min_h[static_cast<size_t>(c)] = std::min(res.min_h[static_cast<size_t>(c)], diag.h_min[c]);
       semsafe_sim_set_command(sim.p, command.data(), n);                // write command

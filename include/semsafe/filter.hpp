@@ -58,6 +58,12 @@ struct FilterGains : BarrierParams {
   // period ahead with the previous command) instead of the instantaneous one in every row.
   bool sampled_data_correction = true;
   // velocity_tracking_time_s (velocity level): in the BarrierParams base.
+  // Protective stop: this many consecutive rejected steps (default 25 = 50 ms at 500 Hz) latch it;
+  // only reset_protective_stop() clears it. 0 = never latch (every rejection still brakes).
+  int protective_stop_after = 25;
+  // Torque-level braking command: g + c − brake_damping · M(q) q̇ within the torque limits [1/s]
+  // (the joint velocities decay with time constant 1 / brake_damping while the limits allow).
+  double brake_damping = 50.0;
 };
 
 // Capacities and structure, fixed at set-up: the row storage, the QP's iteration cap and the
@@ -88,7 +94,8 @@ struct Nominal {
   Eigen::VectorXd joint_command;            // n: q̇ or Γ supplied by the caller (kJointCommand)
 };
 
-enum class StepStatus { kOk = 0, kInvalidInput = 1, kNotReady = 2 };
+// kProtectiveStop: the input was usable but a protective stop is latched (the command brakes).
+enum class StepStatus { kOk = 0, kInvalidInput = 1, kNotReady = 2, kProtectiveStop = 3 };
 
 // Why step() rejected its input (StepStatus::kInvalidInput), as data: the caller (the C ABI, a
 // binding) formats its own message. `index` is the joint (q, q̇, posture, joint command) or the arm
@@ -148,6 +155,11 @@ struct Diagnostics {
   bool plant_lagging = false;
   double tracking_error = 0.0;        // velocity level: max over joints of |q̇ − previous command| [rad/s]
   bool qp_solution_rejected = false;  // the QP reported a solution that fails the filter's audit (a bound or hard row off): fallback ran
+  // Rejections and the protective stop. These (and only these) are updated by a rejected step too;
+  // every other field keeps describing the last accepted step.
+  bool protective_stop = false;       // latched: every step brakes until reset_protective_stop()
+  int consecutive_rejections = 0;     // rejected steps since the last accepted one
+  bool braking = false;               // the last step returned the braking command (rejected or stopped)
 };
 
 class CellFilter {
@@ -171,11 +183,39 @@ class CellFilter {
 
   // One control step. q, qd: stacked joint positions [rad] and velocities [rad/s] (n each, in
   // layout() order); command: n, receives q̇* [rad/s] or Γ* [N·m]. The input is validated first
-  // (validate_step_input): on kInvalidInput the command is the last safe one (last_safe_command(),
-  // zeros before the first accepted step), never NaN, and input_check() says why. noexcept,
-  // allocation-free.
+  // (validate_step_input). noexcept, allocation-free.
+  //
+  // The state machine (the C ABI documents the same in semsafe.h):
+  //   RUNNING --valid input--> kOk, the filtered command; the rejection count returns to 0
+  //   RUNNING --rejected input--> kInvalidInput (input_check() says why), the braking command;
+  //            the count grows, and at protective_stop_after consecutive rejections: STOPPED
+  //   STOPPED --any input--> kProtectiveStop (valid input) or kInvalidInput, the braking command
+  //   STOPPED --reset_protective_stop()--> RUNNING
+  // The braking command never replays a command open loop. Velocity level: from the measured q̇
+  // (when it is usable; else from the last command returned, which the drive follows) towards 0
+  // by at most acceleration_max · period per step. Torque level: g(q) + c(q, q̇) − brake_damping ·
+  // M(q) q̇ within the torque limits, at the measured state when usable, else at the model's
+  // prediction of it (the last usable state carried forward by the forward dynamics under the
+  // commands sent since, RK4) — before the first accepted step too: gravity is compensated as soon
+  // as one usable q was seen. Only when no usable q was ever given is the torque command zero
+  // (nothing is known to hold the arm up). Without measurements the hold is open loop: it stops
+  // and holds the arm as long as the model matches the plant (the simulator: 1.1 cm of TCP travel
+  // from 1.2 rad/s, then still, over 2 s of NaN states); on a real arm a latched protective stop
+  // is the cue to engage the mechanical brakes.
+  // A rejection leaves every other piece of filter state (warm start, last_safe_command(),
+  // nominal_command(), the diagnostics but the rejection fields) exactly as it was, also when
+  // the step is rejected after the core ran (a non-finite result).
   StepStatus step(const Eigen::Ref<const Eigen::VectorXd>& q, const Eigen::Ref<const Eigen::VectorXd>& qd,
                   const Nominal& nominal, Eigen::Ref<Eigen::VectorXd> command) noexcept;
+  // A step whose input the caller already rejected (a binding that got a NULL array or a wrong
+  // size): the braking command from whatever part of the state is usable (q and qd may be
+  // nullptr; otherwise dof() values each), counted as a rejection like one of step().
+  // command must have dof() entries. noexcept, allocation-free.
+  void reject_step(const double* q, const double* qd, Eigen::Ref<Eigen::VectorXd> command) noexcept;
+  bool protective_stop() const noexcept;
+  // Clears a latched protective stop and the rejection count; the next step runs the filter. The
+  // caller decides when the cause is gone (UR: the operator's "reset" after a protective stop).
+  void reset_protective_stop() noexcept;
 
   const Diagnostics& diagnostics() const noexcept;
   const InputCheck& input_check() const noexcept;           // of the last step

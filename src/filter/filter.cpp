@@ -30,6 +30,11 @@ CellFilter::Impl::Impl(const Cell& c, FilterLevel lv, FilterSettings st, Environ
   }
   P = Eigen::MatrixXd::Zero(n, n);
   qvec = lb = ub = u_nom = last_safe = qbuf = qdbuf = u_lo = u_hi = Eigen::VectorXd::Zero(n);
+  brake_q = brake_qd = last_out = saved.u_nom = rk_q = Eigen::VectorXd::Zero(n);
+  for (Eigen::VectorXd& v : rk_v) v = Eigen::VectorXd::Zero(n);
+  for (Eigen::VectorXd& v : rk_a) v = Eigen::VectorXd::Zero(n);
+  for (const barriers::ArmContext& a : ctx.arms) brake_data.push_back(std::make_unique<Data>(*a.model));
+  saved.posture_set.assign(arm_nominal.size(), 0);
   self_pairs = barriers::self_pairs(ctx, s.within_arm_min_separation);
   semantic = barriers::SemanticRowBuilder(ctx, s.within_arm_min_separation);
   set_environment(std::move(e));
@@ -67,13 +72,26 @@ void CellFilter::Impl::plan_rows() {
   have_warm = false;
   diag.active.clear();
   diag.active.reserve(static_cast<std::size_t>(m));
+  saved.warm_rows = warm_rows;
+  saved.warm_bounds = warm_bounds;
+  saved.diag.active.clear();
+  saved.diag.active.reserve(static_cast<std::size_t>(m));
 }
 
 StepStatus CellFilter::Impl::step(const Eigen::Ref<const Eigen::VectorXd>& q_in, const Eigen::Ref<const Eigen::VectorXd>& qd_in,
                                   const Nominal& nom, Eigen::Ref<Eigen::VectorXd> cmd) noexcept {
   const auto t0 = std::chrono::steady_clock::now();
   check = validate_step_input(layout, q_in, qd_in, nom, cmd.size());
-  if (!check.ok()) return reject(cmd);  // the diagnostics keep describing the last accepted step
+  if (!check.ok())  // the braking command; the diagnostics keep describing the last accepted step
+    return reject(q_in.size() == n ? q_in.data() : nullptr, qd_in.size() == n ? qd_in.data() : nullptr, cmd);
+  if (diag.protective_stop) {  // latched: brake at the measured state until reset_protective_stop()
+    brake(q_in.data(), qd_in.data(), cmd);
+    diag.braking = true;
+    diag.status = StepStatus::kProtectiveStop;
+    diag.outcome = FilterOutcome::kFallback;
+    return diag.status;
+  }
+  save_state();
   diag.active.clear();
   diag.slack_max = diag.slack_sum = 0.0;
   // Bind to stored vectors without copying when they are plain vectors (Ref of VectorXd).
@@ -92,20 +110,15 @@ StepStatus CellFilter::Impl::step(const Eigen::Ref<const Eigen::VectorXd>& q_in,
     fallback(qd, cmd);
     diag.outcome = FilterOutcome::kFallback;
   }
-  if (!cmd.allFinite()) {  // never send, never keep a non-finite command
+  if (!cmd.allFinite()) {  // never send, never keep a non-finite command: the core's writes undone
+    restore_state();
     check = InputCheck{StepStatus::kInvalidInput, InputField::kCommand, InputProblem::kResult, -1, 0.0, 0.0, 0.0};
-    return reject(cmd);
+    return reject(q.data(), qd.data(), cmd);
   }
   last_safe = cmd;
   have_command = have_command || rows_ok;
+  accepted(q, qd, cmd);
   finish(t0, cmd);
-  return diag.status;
-}
-
-StepStatus CellFilter::Impl::reject(Eigen::Ref<Eigen::VectorXd> cmd) noexcept {
-  diag.status = StepStatus::kInvalidInput;
-  diag.outcome = FilterOutcome::kFallback;
-  if (cmd.size() == n) cmd = last_safe;
   return diag.status;
 }
 

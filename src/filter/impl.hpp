@@ -6,12 +6,14 @@
 //   solve.cpp     the QP bounds and the solve ladder (hard → relaxed → soft → fallback) with its audit
 #include <Eigen/Core>
 #include <chrono>
+#include <memory>
 #include <string>
 #include <utility>
 #include <vector>
 
 #include "semsafe/barriers/builders.hpp"
 #include "semsafe/barriers/context.hpp"
+#include "semsafe/dynamics.hpp"
 #include "semsafe/filter.hpp"
 #include "semsafe/qp.hpp"
 
@@ -39,7 +41,16 @@ struct CellFilter::Impl {
   // --- the step (filter.cpp) and its stages ---
   StepStatus step(const Eigen::Ref<const Eigen::VectorXd>& q, const Eigen::Ref<const Eigen::VectorXd>& qd, const Nominal& nom,
                   Eigen::Ref<Eigen::VectorXd> cmd) noexcept;
-  StepStatus reject(Eigen::Ref<Eigen::VectorXd> cmd) noexcept;  // invalid input: the last safe command
+  // brake.cpp: a rejected (or stopped) step — the braking command from the usable part of the
+  // state (q, qd: n values each, or nullptr), the rejection counted (the latch at its threshold)
+  StepStatus reject(const double* q, const double* qd, Eigen::Ref<Eigen::VectorXd> cmd) noexcept;
+  void brake(const double* q, const double* qd, Eigen::Ref<Eigen::VectorXd> cmd) noexcept;
+  void predict(double dt) noexcept;  // torque level: the braking state one period ahead by the model
+  void accepted(const Eigen::VectorXd& q, const Eigen::VectorXd& qd, const Eigen::Ref<Eigen::VectorXd>& cmd) noexcept;
+  bool usable_q(const double* q) const noexcept;
+  bool usable_qd(const double* qd) const noexcept;
+  void save_state() noexcept;     // before the core runs
+  void restore_state() noexcept;  // a late rejection: the core's writes undone
   bool build_rows() noexcept;                                   // planned rows, then C_sem, then the torque map
   void finish(std::chrono::steady_clock::time_point t0, const Eigen::Ref<Eigen::VectorXd>& cmd) noexcept;  // diagnostics
   // nominal.cpp
@@ -93,6 +104,23 @@ struct CellFilter::Impl {
   semantics::SceneBuffer* scene_buffer = nullptr;
   semantics::StalePolicy stale_policy;
   long stale_steps = 0;  // consecutive steps on a stale scene (the stale policy's ramp)
+
+  // The braking command's state (brake.cpp): the last usable state (torque level: carried forward
+  // by the model while none arrives), the last command returned (velocity level: what the drive
+  // follows when q̇ is not usable), per-arm dynamics workspace apart from the context's.
+  Eigen::VectorXd brake_q, brake_qd, last_out;
+  Eigen::VectorXd rk_q, rk_v[3], rk_a[4];  // predict()'s RK4 stages
+  bool have_brake_q = false;
+  std::vector<std::unique_ptr<Data>> brake_data;
+  // what a late rejection restores (save_state / restore_state)
+  struct Saved {
+    std::vector<qp::ActiveSide> warm_rows, warm_bounds;
+    bool have_warm = false;
+    Diagnostics diag;
+    Eigen::VectorXd u_nom;
+    long stale_steps = 0;
+    std::vector<char> posture_set;
+  } saved;
 };
 
 }  // namespace semsafe

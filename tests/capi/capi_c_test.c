@@ -467,6 +467,127 @@ static void test_closed_loop(const semsafe_cell_t* cell) {
   semsafe_filter_destroy(f);
 }
 
+/* A sensor that fails for 2 s (1000 NaN states) in the middle of a motion, then recovers, at both
+ * levels, the returned commands driving the simulator: each rejection brakes (velocity level: every
+ * joint's command falls towards 0 by at most what the drive follows — the simulator never limits
+ * its acceleration; torque level: within the torque limits, the arm stops and is held against
+ * gravity, never dropped), the 25th consecutive rejection latches the protective stop, a good
+ * state then still brakes with SEMSAFE_ERR_PROTECTIVE_STOP, reset resumes, and the first filtered
+ * step after it finds every barrier non-negative (the arm did not coast into anything). */
+static void protective_stop_run(const semsafe_cell_t* cell, semsafe_filter_level_t level) {
+  semsafe_filter_t* f = NULL;
+  semsafe_sim_t* sim = NULL;
+  semsafe_sim_settings_t ss;
+  semsafe_nominal_t nom;
+  semsafe_task_target_t t[2];
+  semsafe_diagnostics_t d;
+  double q[N], qd[N], cmd[N], prev[N], p0[3], R0[9], p1[3], R1[9], pf[3], Rf[9], pe[3], Re[9], vmax[N], tmax[N], nanv[N];
+  double max_speed_at_fault = 0.0, moved = 0.0;
+  int k, c, latched_at = -1, rose = 0, over_torque = 0;
+  uint32_t ev0[2] = {0, 0}, ev1[2] = {0, 0};
+  char err[256];
+  const int torque = level == SEMSAFE_LEVEL_TORQUE;
+  semsafe_filter_settings_t fs;
+  semsafe_sim_settings_default(&ss);
+  semsafe_filter_settings_default(&fs);
+  CHECK(fs.protective_stop_after == 25 && fs.brake_damping == 50.0);
+  if (!torque) { /* a stiff velocity loop, and the filter told its time constant */
+    ss.actuation = SEMSAFE_ACTUATION_VELOCITY;
+    ss.velocity_bandwidth_rad_s = 500.0;
+    fs.velocity_tracking_time_s = 1.0 / 500.0;
+  }
+  CHECK_STATUS(semsafe_filter_create(cell, level, &fs, NULL, &f, err, sizeof err), SEMSAFE_OK);
+  CHECK_STATUS(semsafe_sim_create(cell, &ss, &sim, err, sizeof err), SEMSAFE_OK);
+  if (f == NULL || sim == NULL) return;
+  CHECK_STATUS(semsafe_cell_joint_limits(cell, NULL, NULL, vmax, tmax, N), SEMSAFE_OK);
+  for (c = 0; c < N; ++c) nanv[c] = NAN;
+  memcpy(q, kHome, sizeof q);
+  memset(qd, 0, sizeof qd);
+  CHECK_STATUS(semsafe_sim_set_state(sim, q, qd, N), SEMSAFE_OK);
+  CHECK_STATUS(semsafe_sim_tcp_pose(sim, 0, p0, R0), SEMSAFE_OK);
+  CHECK_STATUS(semsafe_sim_tcp_pose(sim, 1, p1, R1), SEMSAFE_OK);
+  p0[1] += 0.3; /* a target 30 cm away for each arm: they are moving when the sensor fails */
+  p1[1] -= 0.3;
+  semsafe_task_target_set(&t[0], p0, R0);
+  semsafe_task_target_set(&t[1], p1, R1);
+  semsafe_nominal_default(&nom);
+  nom.targets = t;
+  nom.target_count = 2;
+  d.struct_size = sizeof d;
+  CHECK(sizeof d == 184);
+  for (k = 0; k < 150; ++k) { /* 0.3 s of motion */
+    CHECK_STATUS(semsafe_sim_get_state(sim, q, qd, N), SEMSAFE_OK);
+    CHECK_STATUS(semsafe_filter_step(f, q, qd, N, &nom, cmd, N), SEMSAFE_OK);
+    CHECK_STATUS(semsafe_sim_set_command(sim, cmd, N), SEMSAFE_OK);
+    CHECK_STATUS(semsafe_sim_step(sim, 0.0), SEMSAFE_OK);
+  }
+  CHECK_STATUS(semsafe_sim_get_state(sim, q, qd, N), SEMSAFE_OK);
+  for (c = 0; c < N; ++c) max_speed_at_fault = fmax(max_speed_at_fault, fabs(qd[c]));
+  CHECK_STATUS(semsafe_sim_tcp_pose(sim, 0, pf, Rf), SEMSAFE_OK);
+  CHECK_STATUS(semsafe_sim_events(sim, 0, &ev0[0]), SEMSAFE_OK);
+  CHECK_STATUS(semsafe_sim_events(sim, 1, &ev0[1]), SEMSAFE_OK);
+  memcpy(prev, cmd, sizeof prev);
+  for (k = 0; k < 1000; ++k) { /* the sensor fails: NaN q and qd */
+    const semsafe_status_t st = semsafe_filter_step(f, nanv, nanv, N, &nom, cmd, N);
+    CHECK(st == SEMSAFE_ERR_NOT_FINITE);
+    CHECK_STATUS(semsafe_filter_get_diagnostics(f, &d), SEMSAFE_OK);
+    CHECK(d.braking == 1);
+    CHECK(d.consecutive_rejections == k + 1);
+    if (d.protective_stop && latched_at < 0) latched_at = k + 1;
+    for (c = 0; c < N; ++c) {
+      CHECK(isfinite(cmd[c]));
+      if (torque) {
+        if (fabs(cmd[c]) > tmax[c] + 1e-9) ++over_torque;
+      } else if (fabs(cmd[c]) > fabs(prev[c]) + 1e-15 || cmd[c] * prev[c] < 0.0) {
+        ++rose; /* a braking command never speeds a joint up or reverses it */
+      }
+    }
+    memcpy(prev, cmd, sizeof prev);
+    CHECK_STATUS(semsafe_sim_set_command(sim, cmd, N), SEMSAFE_OK);
+    CHECK_STATUS(semsafe_sim_step(sim, 0.0), SEMSAFE_OK);
+  }
+  CHECK(latched_at == 25);
+  CHECK(rose == 0);
+  CHECK(over_torque == 0);
+  CHECK_STATUS(semsafe_sim_get_state(sim, q, qd, N), SEMSAFE_OK);
+  CHECK_STATUS(semsafe_sim_tcp_pose(sim, 0, pe, Re), SEMSAFE_OK);
+  moved = sqrt((pe[0] - pf[0]) * (pe[0] - pf[0]) + (pe[1] - pf[1]) * (pe[1] - pf[1]) + (pe[2] - pf[2]) * (pe[2] - pf[2]));
+  for (c = 0; c < N; ++c) CHECK(fabs(qd[c]) < 1e-3); /* stopped */
+  CHECK(moved < 0.05);                                  /* and held, not dropped (0.5 m before) */
+  CHECK_STATUS(semsafe_sim_events(sim, 0, &ev1[0]), SEMSAFE_OK);
+  CHECK_STATUS(semsafe_sim_events(sim, 1, &ev1[1]), SEMSAFE_OK);
+  for (c = 0; c < 2; ++c) {
+    CHECK(((ev1[c] & ~ev0[c]) & (2u | 4u | 32u)) == 0); /* no hard stop, no overspeed, no acceleration limiting */
+    if (torque) CHECK(((ev1[c] & ~ev0[c]) & 1u) == 0);   /* no torque clamping */
+  }
+  printf("protective stop (%s, C API): |qd| %.3f rad/s at the fault, TCP moved %.4f m over 1000 NaN states, latched at %d\n",
+         torque ? "torque" : "velocity", max_speed_at_fault, moved, latched_at);
+  /* the sensor is back: still stopped until reset */
+  CHECK_STATUS(semsafe_filter_step(f, q, qd, N, &nom, cmd, N), SEMSAFE_ERR_PROTECTIVE_STOP);
+  CHECK(strstr(semsafe_filter_last_error(f), "protective stop") != NULL);
+  CHECK_STATUS(semsafe_filter_get_diagnostics(f, &d), SEMSAFE_OK);
+  CHECK(d.protective_stop == 1 && d.braking == 1);
+  CHECK_STATUS(semsafe_filter_reset_protective_stop(NULL), SEMSAFE_ERR_NULL_ARGUMENT);
+  CHECK_STATUS(semsafe_filter_reset_protective_stop(f), SEMSAFE_OK);
+  CHECK_STATUS(semsafe_filter_step(f, q, qd, N, &nom, cmd, N), SEMSAFE_OK);
+  CHECK_STATUS(semsafe_filter_get_diagnostics(f, &d), SEMSAFE_OK);
+  CHECK(d.protective_stop == 0 && d.consecutive_rejections == 0 && d.braking == 0);
+  for (c = 0; c < SEMSAFE_CATEGORY_COUNT; ++c) CHECK(d.h_min[c] >= -1e-6);
+  /* rejections the C ABI finds itself (NULL arrays, a wrong size) brake and count as well */
+  CHECK_STATUS(semsafe_filter_step(f, NULL, qd, N, &nom, cmd, N), SEMSAFE_ERR_NULL_ARGUMENT);
+  CHECK_STATUS(semsafe_filter_step(f, q, qd, N - 1, &nom, cmd, N), SEMSAFE_ERR_SIZE_MISMATCH);
+  CHECK_STATUS(semsafe_filter_get_diagnostics(f, &d), SEMSAFE_OK);
+  CHECK(d.consecutive_rejections == 2 && d.braking == 1);
+  for (c = 0; c < N; ++c) CHECK(isfinite(cmd[c]) && fabs(cmd[c]) <= (torque ? tmax[c] : vmax[c]));
+  semsafe_sim_destroy(sim);
+  semsafe_filter_destroy(f);
+}
+
+static void test_protective_stop(const semsafe_cell_t* cell) {
+  protective_stop_run(cell, SEMSAFE_LEVEL_VELOCITY);
+  protective_stop_run(cell, SEMSAFE_LEVEL_TORQUE);
+}
+
 /* ---------------------------------------------------------------------------------------------- */
 /* Scenes and rules                                                                               */
 /* ---------------------------------------------------------------------------------------------- */
@@ -1543,6 +1664,7 @@ int main(int argc, char** argv) {
     test_torque_speed_limit_robustness(cell);
     test_runtime_settings(cell, models);
     test_velocity_tracking(cell);
+    test_protective_stop(cell);
   }
   semsafe_cell_destroy(cell);
   if (g_failures != 0) {

@@ -143,7 +143,7 @@ TEST_P(BothLevels, MinimallyInvasiveWhenNothingIsActive) {
   EXPECT_LE((cmd - nom.joint_command).cwiseAbs().maxCoeff(), 1e-12);
 }
 
-TEST_P(BothLevels, RejectsBadInputAndKeepsTheLastSafeCommand) {
+TEST_P(BothLevels, RejectsBadInputAndBrakes) {
   CellFilter f(cell(), GetParam(), {}, semsafe::testing::cell_environment());
   Eigen::VectorXd q = home(f), qd = Eigen::VectorXd::Zero(f.dof()), cmd(f.dof());
   Nominal nom;
@@ -153,7 +153,8 @@ TEST_P(BothLevels, RejectsBadInputAndKeepsTheLastSafeCommand) {
   bad[3] = std::numeric_limits<double>::quiet_NaN();
   EXPECT_EQ(f.step(bad, qd, nom, cmd), StepStatus::kInvalidInput);
   EXPECT_TRUE(cmd.allFinite());
-  EXPECT_EQ(cmd, safe);
+  EXPECT_TRUE(f.diagnostics().braking);
+  EXPECT_EQ(f.diagnostics().consecutive_rejections, 1);
   bad = q;
   bad[2] = 100.0;  // beyond ±2π
   EXPECT_EQ(f.step(bad, qd, nom, cmd), StepStatus::kInvalidInput);
@@ -162,7 +163,154 @@ TEST_P(BothLevels, RejectsBadInputAndKeepsTheLastSafeCommand) {
   nom.source = Nominal::Source::kJointCommand;
   nom.joint_command = Eigen::VectorXd::Constant(f.dof(), std::numeric_limits<double>::infinity());
   EXPECT_EQ(f.step(q, qd, nom, cmd), StepStatus::kInvalidInput);
-  EXPECT_EQ(cmd, safe);
+  EXPECT_EQ(f.diagnostics().consecutive_rejections, 4);
+  EXPECT_EQ(f.last_safe_command(), safe);  // the last accepted step's command, untouched
+  // at rest the braking command holds the arm: zero velocity, or the torque that holds it
+  // against gravity (RNEA at q̇ = q̈ = 0, computed apart from the filter)
+  for (int a = 0; a < f.arms(); ++a) {
+    const Model& m = cell().robots[static_cast<std::size_t>(a)].model;
+    Data d(m);
+    const Eigen::VectorXd zero = Eigen::VectorXd::Zero(6);
+    const Eigen::VectorXd hold = GetParam() == FilterLevel::kTorque ? rnea(m, d, q.segment(6 * a, 6), zero, zero) : zero;
+    EXPECT_LE((cmd.segment(6 * a, 6) - hold).cwiseAbs().maxCoeff(), 1e-9);
+  }
+}
+
+// The braking command, level by level, against closed forms and a peer: velocity level — towards
+// zero by a_max·T per step from the measured q̇, or from the last command while q̇ is unusable;
+// torque level — g + c − D M q̇ (RNEA with q̈ = −D q̇, a different algorithm from the filter's CRBA
+// + nle) at the measured state, or, while the sensor fails, at the filter's own prediction of the
+// state under the commands it sent, compared with the simulator (its own RK4 at 4 kHz) driven by
+// those commands.
+TEST_P(BothLevels, BrakingCommandMatchesItsClosedForm) {
+  const FilterLevel level = GetParam();
+  FilterSettings s;
+  CellFilter f(cell(), level, s, semsafe::testing::cell_environment());
+  const JointLayout& L = f.layout();
+  const int n = f.dof();
+  Eigen::VectorXd q = home(f), qd(n), cmd(n);
+  for (int c = 0; c < n; ++c) qd[c] = (c % 2 ? -0.3 : 0.3) * L.velocity_max()[c] / 3.14;
+  Nominal nom;
+  ASSERT_EQ(f.step(q, qd, nom, cmd), StepStatus::kOk);
+  Nominal broken = nom;
+  broken.source = Nominal::Source::kJointCommand;
+  broken.joint_command = Eigen::VectorXd::Constant(n, std::numeric_limits<double>::quiet_NaN());
+  const auto expect_torque = [&](const Eigen::VectorXd& qs, const Eigen::VectorXd& qds, const Eigen::VectorXd& got, double tol) {
+    for (int a = 0; a < f.arms(); ++a) {
+      const Model& m = cell().robots[static_cast<std::size_t>(a)].model;
+      Data d(m);
+      const Eigen::VectorXd qdd = -s.brake_damping * qds.segment(6 * a, 6);
+      Eigen::VectorXd tau = rnea(m, d, qs.segment(6 * a, 6), qds.segment(6 * a, 6), qdd);
+      for (int j = 0; j < 6; ++j) tau[j] = std::clamp(tau[j], -L.torque_max()[6 * a + j], L.torque_max()[6 * a + j]);
+      EXPECT_LE((got.segment(6 * a, 6) - tau).cwiseAbs().maxCoeff(), tol * (1.0 + tau.cwiseAbs().maxCoeff()));
+    }
+  };
+  // measured state usable, nominal broken
+  ASSERT_EQ(f.step(q, qd, broken, cmd), StepStatus::kInvalidInput);
+  if (level == FilterLevel::kVelocity) {
+    for (int c = 0; c < n; ++c) {
+      const double dv = L.acceleration_max()[c] * s.period_s;
+      EXPECT_NEAR(cmd[c], qd[c] - std::clamp(qd[c], -dv, dv), 1e-15);
+    }
+    // then the sensor fails: the ramp goes on from the last command, to zero
+    const Eigen::VectorXd nan_qd = Eigen::VectorXd::Constant(n, std::numeric_limits<double>::quiet_NaN());
+    Eigen::VectorXd prev = cmd;
+    for (int k = 0; k < 200; ++k) {
+      ASSERT_EQ(f.step(q, nan_qd, nom, cmd), StepStatus::kInvalidInput);
+      for (int c = 0; c < n; ++c) {
+        const double dv = L.acceleration_max()[c] * s.period_s;
+        EXPECT_NEAR(cmd[c], prev[c] - std::clamp(prev[c], -dv, dv), 1e-15);
+      }
+      prev = cmd;
+    }
+    EXPECT_EQ(cmd, Eigen::VectorXd::Zero(n));
+    return;
+  }
+  expect_torque(q, qd, cmd, 1e-9);
+  // torque level: the plant runs on under these commands while the sensor reports NaN — first q̇
+  // only, then q and q̇
+  sim::SimSettings ss;
+  ss.hard_stops = false;
+  sim::CellSimulator plant(cell(), ss);
+  for (int a = 0; a < 2; ++a) {
+    ASSERT_EQ(plant.set_state(a, q.segment(6 * a, 6), qd.segment(6 * a, 6)), sim::Status::kOk);
+    plant.set_mode(a, sim::ActuationMode::kTorque);
+  }
+  const Eigen::VectorXd nan_v = Eigen::VectorXd::Constant(n, std::numeric_limits<double>::quiet_NaN());
+  Eigen::VectorXd pq(n), pqd(n);
+  for (int k = 0; k < 60; ++k) {
+    for (int a = 0; a < 2; ++a) plant.set_torque(a, cmd.segment(6 * a, 6));
+    plant.step(s.period_s);
+    for (int a = 0; a < 2; ++a) {
+      pq.segment(6 * a, 6) = plant.q(a);
+      pqd.segment(6 * a, 6) = plant.qd(a);
+    }
+    ASSERT_EQ(f.step(k < 30 ? pq : nan_v, nan_v, nom, cmd), StepStatus::kInvalidInput);
+    expect_torque(pq, pqd, cmd, 1e-6);  // the filter's prediction of the state is the plant's
+  }
+  for (int c = 0; c < n; ++c) EXPECT_LT(std::abs(pqd[c]), 0.02 * std::abs(qd[c]) + 1e-9);  // braked (D = 50/s, 0.12 s)
+}
+
+// Consecutive rejections latch the protective stop at the configured count; while latched even
+// a good input brakes (and says so); only reset clears it; an accepted step resets the count.
+TEST_P(BothLevels, ProtectiveStopLatchesAndOnlyResetClearsIt) {
+  FilterSettings s;
+  s.protective_stop_after = 7;
+  CellFilter f(cell(), GetParam(), s, semsafe::testing::cell_environment());
+  const int n = f.dof();
+  Eigen::VectorXd q = home(f), qd = Eigen::VectorXd::Zero(n), cmd(n), nan_q = Eigen::VectorXd::Constant(n, std::nan(""));
+  Nominal nom;
+  ASSERT_EQ(f.step(q, qd, nom, cmd), StepStatus::kOk);
+  for (int k = 0; k < 6; ++k) ASSERT_EQ(f.step(nan_q, qd, nom, cmd), StepStatus::kInvalidInput);
+  EXPECT_FALSE(f.protective_stop());
+  ASSERT_EQ(f.step(q, qd, nom, cmd), StepStatus::kOk);  // 6 < 7: a good step resumes and resets the count
+  EXPECT_EQ(f.diagnostics().consecutive_rejections, 0);
+  EXPECT_FALSE(f.diagnostics().braking);
+  for (int k = 0; k < 7; ++k) ASSERT_EQ(f.step(nan_q, qd, nom, cmd), StepStatus::kInvalidInput);
+  EXPECT_TRUE(f.protective_stop());
+  EXPECT_TRUE(f.diagnostics().protective_stop);
+  for (int k = 0; k < 3; ++k) {
+    EXPECT_EQ(f.step(q, qd, nom, cmd), StepStatus::kProtectiveStop);
+    EXPECT_TRUE(f.diagnostics().braking);
+    EXPECT_TRUE(cmd.allFinite());
+  }
+  EXPECT_EQ(f.step(nan_q, qd, nom, cmd), StepStatus::kInvalidInput);  // still latched
+  EXPECT_TRUE(f.protective_stop());
+  f.reset_protective_stop();
+  EXPECT_FALSE(f.protective_stop());
+  EXPECT_EQ(f.step(q, qd, nom, cmd), StepStatus::kOk);
+  // 0 = never latch
+  f.settings().protective_stop_after = 0;
+  for (int k = 0; k < 100; ++k) ASSERT_EQ(f.step(nan_q, qd, nom, cmd), StepStatus::kInvalidInput);
+  EXPECT_FALSE(f.protective_stop());
+  // reject_step (a binding's own rejection) counts and brakes like step()'s
+  f.settings().protective_stop_after = 2;
+  f.reject_step(nullptr, nullptr, cmd);
+  EXPECT_TRUE(cmd.allFinite());
+  EXPECT_TRUE(f.protective_stop());
+}
+
+// Before any accepted step the torque level compensates gravity from the first usable q on; with
+// no usable q ever given the command is zero (nothing is known about what holds the arm up).
+TEST(TorqueFilter, BrakesAgainstGravityBeforeTheFirstAcceptedStep) {
+  CellFilter f(cell(), FilterLevel::kTorque, {}, semsafe::testing::cell_environment());
+  const int n = f.dof();
+  Eigen::VectorXd q = home(f), cmd(n), nan_v = Eigen::VectorXd::Constant(n, std::nan(""));
+  Nominal nom;
+  ASSERT_EQ(f.step(nan_v, nan_v, nom, cmd), StepStatus::kInvalidInput);
+  EXPECT_EQ(cmd, Eigen::VectorXd::Zero(n));
+  ASSERT_EQ(f.step(q, nan_v, nom, cmd), StepStatus::kInvalidInput);  // q usable, q̇ not
+  // the arm held by this command does not move: the simulator, from rest, for 0.1 s
+  sim::SimSettings ss;
+  ss.hard_stops = false;
+  sim::CellSimulator plant(cell(), ss);
+  for (int a = 0; a < 2; ++a) {
+    ASSERT_EQ(plant.set_state(a, q.segment(6 * a, 6), Eigen::VectorXd::Zero(6)), sim::Status::kOk);
+    plant.set_mode(a, sim::ActuationMode::kTorque);
+    plant.set_torque(a, cmd.segment(6 * a, 6));
+  }
+  for (int k = 0; k < 50; ++k) plant.step(0.002);
+  for (int a = 0; a < 2; ++a) EXPECT_LE((plant.q(a) - q.segment(6 * a, 6)).cwiseAbs().maxCoeff(), 1e-9);
 }
 
 // The validator names the first problem (field, index, kind, the offending value and range) in a
@@ -203,11 +351,11 @@ TEST_P(BothLevels, InputCheckNamesTheFirstProblem) {
   EXPECT_EQ(f.input_check().problem, InputProblem::kNotRotation);
   EXPECT_EQ(f.input_check().index, 1);
   EXPECT_STREQ(input_field_name(f.input_check().field), "nominal.targets.rotation");
-  EXPECT_EQ(cmd, Eigen::VectorXd::Zero(f.dof()));  // before any accepted step: the last safe command is zero
+  EXPECT_TRUE(cmd.allFinite());  // the braking command (its values: BrakingCommandMatchesItsClosedForm)
 }
 
-// A finite but absurd state whose step cannot produce a finite command is rejected by the core
-// itself: the last safe command comes back and stays the last safe command.
+// A finite but absurd state whose step cannot produce a finite command is rejected before the core
+// runs: the braking command comes back and the last safe command stays what it was.
 TEST(TorqueFilter, AnImpossibleVelocityIsRefusedBeforeTheStepRuns) {
   CellFilter f(cell(), FilterLevel::kTorque, {}, semsafe::testing::cell_environment());
   Eigen::VectorXd q = home(f), qd = Eigen::VectorXd::Zero(f.dof()), cmd(f.dof());
@@ -225,7 +373,8 @@ TEST(TorqueFilter, AnImpossibleVelocityIsRefusedBeforeTheStepRuns) {
   EXPECT_EQ(f.input_check().index, 0);
   const double vmax = f.layout().velocity_max()[0];
   EXPECT_EQ(f.input_check().limit_hi, 2.0 * vmax);
-  EXPECT_EQ(cmd, safe);
+  EXPECT_TRUE(f.diagnostics().braking);
+  EXPECT_TRUE(cmd.allFinite());
   EXPECT_EQ(f.last_safe_command(), safe);
   // the bound itself: twice the limit passes, just beyond it does not
   Eigen::VectorXd edge = Eigen::VectorXd::Zero(f.dof());
@@ -316,11 +465,19 @@ TEST_P(BothLevels, StepAllocatesNothing) {
   nom.targets[0] = {true, Vec3(0.5, 0.3, 0.1), Mat3::Identity(), Vec3::Zero(), Vec3::Zero()};  // into the laptop
   nom.targets[1] = {true, Vec3(0.3, 0.0, 0.4), Mat3::Identity(), Vec3::Zero(), Vec3::Zero()};  // towards the UR5e
   f.step(q, qd, nom, cmd);
+  const Eigen::VectorXd nan_v = Eigen::VectorXd::Constant(f.dof(), std::numeric_limits<double>::quiet_NaN());
   semsafe::testing::AllocationScope scope;
   for (int k = 0; k < 20; ++k) {
     f.step(q, qd, nom, cmd);
     q += 0.002 * cmd.cwiseMin(1.0).cwiseMax(-1.0);
   }
+  // rejections, the braking command, the latch, a stopped step, reset: none allocates either
+  for (int k = 0; k < 30; ++k) f.step(k % 2 ? nan_v : q, nan_v, nom, cmd);
+  EXPECT_TRUE(f.protective_stop());
+  EXPECT_EQ(f.step(q, qd, nom, cmd), StepStatus::kProtectiveStop);
+  f.reject_step(nullptr, qd.data(), cmd);
+  f.reset_protective_stop();
+  EXPECT_EQ(f.step(q, qd, nom, cmd), StepStatus::kOk);
   EXPECT_EQ(scope.allocations(), 0u);
 }
 

@@ -343,7 +343,9 @@ class Filter(_Handle):
         joint_command: the caller's nominal q̇ or Γ (instead of targets);
         posture: null-space posture (length dof); default the first q seen;
         out: optional float64 array of length dof to write into (returned).
-        On a rejected input Error is raised; `out` (when given) then holds the previous safe command.
+        On a rejected input Error is raised; `out` (when given) then holds the braking command (never
+        a replayed one). Enough consecutive rejections latch a protective stop: then every step raises
+        Error(ERR_PROTECTIVE_STOP) with the braking command in `out` until reset_protective_stop().
         """
         n = self.dof
         qa, qda = _vec(q, n, "q"), _vec(qd, n, "qd")
@@ -435,7 +437,14 @@ class Filter(_Handle):
             "semantic_rows_dropped": d.semantic_rows_dropped,
             "plant_lagging": bool(d.plant_lagging),
             "tracking_error": d.tracking_error,
+            "protective_stop": bool(d.protective_stop),
+            "consecutive_rejections": d.consecutive_rejections,
+            "braking": bool(d.braking),
         }
+
+    def reset_protective_stop(self):
+        """Clears a latched protective stop and the rejection count; the next step filters again."""
+        _raise(_lib.semsafe_filter_reset_protective_stop(self.handle))
 
     def settings(self):
         """The settings in force as a dict (field name → value; class_k as a list of triples)."""

@@ -23,6 +23,7 @@ ERR_CAPACITY = 7
 ERR_INTERNAL = 8
 ERR_OUT_OF_MEMORY = 9
 ERR_WRONG_STATE = 10
+ERR_PROTECTIVE_STOP = 11
 
 CATEGORY_COUNT = 4
 
@@ -52,7 +53,9 @@ class FilterSettings(Structure):
                 # appended in 0.1
                 ("semantic_speed_robustness", c_double),
                 # appended in 0.1
-                ("velocity_tracking_time_s", c_double)]
+                ("velocity_tracking_time_s", c_double),
+                # appended in 0.1
+                ("protective_stop_after", c_int32), ("brake_damping", c_double)]
 
 
 class Obstacle(Structure):
@@ -93,7 +96,9 @@ class Diagnostics(Structure):
                 ("scene_age_s", c_double), ("semantic_rows", c_int32), ("reduced_mode", c_int32),
                 ("acceleration_relaxed", c_int32), ("semantic_rows_dropped", c_int32),
                 # appended in 0.1
-                ("plant_lagging", c_int32), ("tracking_error", c_double)]
+                ("plant_lagging", c_int32), ("tracking_error", c_double),
+                # appended in 0.1
+                ("protective_stop", c_int32), ("consecutive_rejections", c_int32), ("braking", c_int32)]
 
 
 ATTRIBUTES = ("electronic", "fragile", "liquid", "hot", "sharp", "dense", "human", "container", "target", "food",
@@ -225,6 +230,7 @@ PROTOTYPES = {
     "semsafe_nominal_default": (None, [POINTER(Nominal)]),
     "semsafe_task_target_set": (None, [POINTER(TaskTarget), DP, DP]),
     "semsafe_filter_step": (c_int, [H, DP, DP, c_size_t, POINTER(Nominal), DP, c_size_t]),
+    "semsafe_filter_reset_protective_stop": (c_int, [H]),
     "semsafe_filter_get_diagnostics": (c_int, [H, POINTER(Diagnostics)]),
     "semsafe_filter_active_row_name": (c_char_p, [H, c_size_t]),
     "semsafe_filter_row_name": (c_char_p, [H, c_size_t]),

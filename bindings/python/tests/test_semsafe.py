@@ -40,7 +40,7 @@ def test_struct_layouts_match_the_header():
         getattr(semsafe._lib, fn)(ctypes.byref(x))
         assert x.struct_size == ctypes.sizeof(T), T.__name__
     assert ctypes.sizeof(_capi.TaskTarget) == 8 + 8 * (3 + 9 + 4 + 3 + 3)
-    assert ctypes.sizeof(_capi.Diagnostics) == 168
+    assert ctypes.sizeof(_capi.Diagnostics) == 184
     for T, fn in [(_capi.SceneSettings, "semsafe_scene_settings_default"), (_capi.SceneDesc, "semsafe_scene_desc_default"),
                   (_capi.StalePolicy, "semsafe_stale_policy_default"), (_capi.SafetyLimits, "semsafe_safety_limits_default")]:
         x = T()
@@ -119,17 +119,19 @@ def test_filter_creation_errors(cell):
     assert e.value.status == _capi.ERR_INVALID_ARGUMENT
 
 
-def test_step_bad_input_keeps_the_last_safe_command(cell):
+def test_step_bad_input_brakes(cell):
     with semsafe.Filter(cell, "torque", obstacles=[BOX]) as f:
         qd = np.zeros(12)
-        safe = f.step(HOME, qd).copy()
+        f.step(HOME, qd)
         out = np.full(12, -1.0)
         bad = HOME.copy()
         bad[3] = math.nan
         with pytest.raises(semsafe.Error) as e:
             f.step(bad, qd, out=out)
         assert e.value.status == _capi.ERR_NOT_FINITE and "q[3]" in e.value.message
-        assert np.array_equal(out, safe)
+        # the braking command at rest: the arm held against gravity (semsafe_filter_gravity at HOME)
+        assert np.allclose(out, f.gravity(HOME), rtol=1e-9, atol=1e-9)
+        assert f.diagnostics()["braking"] and f.diagnostics()["consecutive_rejections"] == 1
         bad[3] = 100.0
         with pytest.raises(semsafe.Error) as e:
             f.step(bad, qd)
@@ -155,8 +157,55 @@ def test_step_bad_input_keeps_the_last_safe_command(cell):
         d = f.diagnostics()  # sizes are checked in Python first; the last C-side rejection was the quaternion
         assert d["step_status"] == _capi.ERR_INVALID_ARGUMENT and d["outcome"] == "fallback"
         assert d["steps"] == 1 and d["rejected_steps"] == 5
+        f.reset_protective_stop()  # not latched (6 < 25): a no-op
         u = f.step(HOME, qd, targets=[((0.4, 0.2, 0.4), (1, 0, 0, 0)), None])
         assert np.all(np.isfinite(u)) and f.diagnostics()["step_status"] == 0
+
+
+def test_protective_stop_after_1000_nan_states(cell):
+    """A sensor failing for 2 s mid-motion (torque level, the simulator driven by what comes back):
+    every rejection brakes within the torque limits, the 25th latches the protective stop, the arm
+    stops and is held (dead reckoning on the model), a good state then raises ERR_PROTECTIVE_STOP
+    with the braking command, reset resumes with every barrier non-negative."""
+    tmax = cell.joint_limits()["torque_max"]
+    nan = np.full(12, math.nan)
+    with semsafe.Filter(cell, "torque") as f, semsafe.Simulator(cell) as sim:
+        sim.set_state(HOME)
+        p0, r0 = sim.tcp_pose(0)
+        p1, r1 = sim.tcp_pose(1)
+        targets = [(p0 + np.array([0, 0.3, 0]), r0), (p1 - np.array([0, 0.3, 0]), r1)]
+        u = np.empty(12)
+        for _ in range(150):
+            q, qd = sim.state()
+            f.step(q, qd, targets=targets, out=u)
+            sim.set_command(u)
+            sim.step()
+        speed = float(np.max(np.abs(sim.state()[1])))
+        start, _ = sim.tcp_pose(0)
+        latched_at = None
+        for k in range(1000):
+            with pytest.raises(semsafe.Error) as e:
+                f.step(nan, nan, targets=targets, out=u)
+            assert e.value.status == _capi.ERR_NOT_FINITE
+            assert np.all(np.isfinite(u)) and np.all(np.abs(u) <= tmax + 1e-9)
+            d = f.diagnostics()
+            assert d["braking"] and d["consecutive_rejections"] == k + 1
+            if d["protective_stop"] and latched_at is None:
+                latched_at = k + 1
+            sim.set_command(u)
+            sim.step()
+        assert latched_at == 25
+        q, qd = sim.state()
+        end, _ = sim.tcp_pose(0)
+        assert speed > 0.2 and np.max(np.abs(qd)) < 1e-3 and np.linalg.norm(end - start) < 0.05
+        with pytest.raises(semsafe.Error) as e:
+            f.step(q, qd, targets=targets, out=u)
+        assert e.value.status == _capi.ERR_PROTECTIVE_STOP and "protective stop" in e.value.message
+        f.reset_protective_stop()
+        f.step(q, qd, targets=targets, out=u)
+        d = f.diagnostics()
+        assert not d["protective_stop"] and d["consecutive_rejections"] == 0
+        assert min(d["h_min"].values()) >= -1e-6
 
 
 def test_diagnostics_and_rows(cell):

@@ -1,7 +1,7 @@
 // libFuzzer: the step arrays. One filter per level (created once, as in a controller); the input
 // chooses q, q̇, sizes, the nominal (source, joint command, targets, rotation encodings, posture)
-// and the output size. Invariants: no crash, the command is always finite, a rejected step writes
-// the previous safe command, and a message comes with every rejection.
+// and the output size. Invariants: no crash, the command is always finite and within the joint
+// limits (a rejected step writes the braking command), and a message comes with every rejection.
 #include <cstring>
 
 #include "fuzz_common.hpp"
@@ -18,7 +18,8 @@ semsafe_filter_t* filter(int level) {
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   fuzz::Reader r{data, size};
-  semsafe_filter_t* f = filter(r.get<uint8_t>() & 1);
+  const int level = r.get<uint8_t>() & 1;
+  semsafe_filter_t* f = filter(level);
   static const double home[12] = {0.0, -1.6, 1.6, -1.6, -1.6, 0.0, 0.0, -1.6, 1.6, -1.6, -1.6, 0.0};
   double q[kCap], qd[kCap], jc[kCap], posture[kCap], u[kCap], before[kCap];
   for (size_t i = 0; i < kCap; ++i) {
@@ -58,7 +59,11 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   for (size_t i = 0; i < kCap; ++i) u[i] = before[i] = -777.0;
   const semsafe_status_t st = semsafe_filter_step(f, q, qd, n, &nom, u, n_out);
   if (n_out == 12) {
-    for (size_t i = 0; i < 12; ++i) fuzz::require(std::isfinite(u[i]), "command finite");
+    static double vmax[12], tmax[12];
+    static const bool have_limits = semsafe_cell_joint_limits(fuzz::dual_cell(), nullptr, nullptr, vmax, tmax, 12) == SEMSAFE_OK;
+    fuzz::require(have_limits, "joint limits");
+    const double* lim = level == 1 ? tmax : vmax;
+    for (size_t i = 0; i < 12; ++i) fuzz::require(std::isfinite(u[i]) && std::abs(u[i]) <= lim[i] * (1.0 + 1e-12), "command finite, within the limits");
   } else {
     fuzz::require(std::memcmp(u, before, sizeof u) == 0, "a short output array is not written");
   }
@@ -67,5 +72,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   d.struct_size = sizeof d;
   fuzz::require(semsafe_filter_get_diagnostics(f, &d) == SEMSAFE_OK, "diagnostics");
   for (size_t k = 0; k < static_cast<size_t>(d.active_rows); ++k) (void)semsafe_filter_active_row_name(f, k);
+  fuzz::require(st != SEMSAFE_OK || (d.consecutive_rejections == 0 && d.braking == 0), "an accepted step resets the rejection count");
+  if (d.protective_stop) fuzz::require(semsafe_filter_reset_protective_stop(f) == SEMSAFE_OK, "reset");  // keep fuzzing the filter itself
   return 0;
 }

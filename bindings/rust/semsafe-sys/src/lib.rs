@@ -17,6 +17,7 @@ pub const SEMSAFE_ERR_CAPACITY: semsafe_status_t = 7;
 pub const SEMSAFE_ERR_INTERNAL: semsafe_status_t = 8;
 pub const SEMSAFE_ERR_OUT_OF_MEMORY: semsafe_status_t = 9;
 pub const SEMSAFE_ERR_WRONG_STATE: semsafe_status_t = 10;
+pub const SEMSAFE_ERR_PROTECTIVE_STOP: semsafe_status_t = 11;
 
 pub const SEMSAFE_VERSION_MAJOR: u32 = 0;
 pub const SEMSAFE_VERSION_MINOR: u32 = 1;
@@ -103,6 +104,9 @@ pub struct semsafe_filter_settings_t {
     pub semantic_speed_robustness: c_double,
     // appended in 0.1
     pub velocity_tracking_time_s: c_double,
+    // appended in 0.1
+    pub protective_stop_after: i32,
+    pub brake_damping: c_double,
 }
 
 #[repr(C)]
@@ -191,6 +195,10 @@ pub struct semsafe_diagnostics_t {
     // appended in 0.1
     pub plant_lagging: i32,
     pub tracking_error: c_double,
+    // appended in 0.1
+    pub protective_stop: i32,
+    pub consecutive_rejections: i32,
+    pub braking: i32,
 }
 
 pub enum semsafe_scene_t {}
@@ -364,6 +372,7 @@ extern "C" {
     pub fn semsafe_nominal_default(nominal: *mut semsafe_nominal_t);
     pub fn semsafe_task_target_set(target: *mut semsafe_task_target_t, position: *const c_double, rotation_row_major: *const c_double);
     pub fn semsafe_filter_step(filter: *mut semsafe_filter_t, q: *const c_double, qd: *const c_double, n: usize, nominal: *const semsafe_nominal_t, command_out: *mut c_double, n_out: usize) -> semsafe_status_t;
+    pub fn semsafe_filter_reset_protective_stop(filter: *mut semsafe_filter_t) -> semsafe_status_t;
     pub fn semsafe_filter_get_diagnostics(filter: *const semsafe_filter_t, out: *mut semsafe_diagnostics_t) -> semsafe_status_t;
     pub fn semsafe_filter_active_row_name(filter: *const semsafe_filter_t, k: usize) -> *const c_char;
     pub fn semsafe_filter_row_name(filter: *const semsafe_filter_t, row: usize) -> *const c_char;
@@ -442,7 +451,7 @@ mod tests {
             semsafe_stale_policy_default(p.as_mut_ptr());
             assert_eq!(p.assume_init().struct_size as usize, size_of::<semsafe_stale_policy_t>());
         }
-        assert_eq!(size_of::<semsafe_diagnostics_t>(), 168);
+        assert_eq!(size_of::<semsafe_diagnostics_t>(), 184);
         assert_eq!(size_of::<semsafe_scene_object_t>(), 8 * 24);
         assert_eq!(size_of::<semsafe_rule_t>(), 56);
         assert_eq!(size_of::<semsafe_task_target_t>(), 8 + 8 * 22);

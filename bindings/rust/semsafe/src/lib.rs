@@ -337,10 +337,14 @@ impl Filter {
         let st = unsafe { sys::semsafe_filter_set_environment(self.raw, &e) };
         check_msg(st, unsafe { sys::semsafe_filter_last_error(self.raw) })
     }
-    /// One control step into `command` (length dof). On Err, `command` holds the previous safe
-    /// command when its length is dof. Allocation-free.
+    /// One control step into `command` (length dof). On Err, `command` holds the braking command
+    /// when its length is dof (never a replayed one); enough consecutive rejections latch a
+    /// protective stop (Err with SEMSAFE_ERR_PROTECTIVE_STOP, braking) until
+    /// `reset_protective_stop`. Allocation-free.
     pub fn step(&mut self, q: &[f64], qd: &[f64], nominal: &Nominal, posture: Option<&[f64]>, command: &mut [f64]) -> Result<()> {
         if q.len() != qd.len() {
+            // the library brakes from what it can use (q only) and counts the rejection
+            let _ = unsafe { sys::semsafe_filter_step(self.raw, q.as_ptr(), std::ptr::null(), q.len(), std::ptr::null(), command.as_mut_ptr(), command.len()) };
             return Err(Error { status: sys::SEMSAFE_ERR_SIZE_MISMATCH, message: format!("q has {} and qd {} elements", q.len(), qd.len()) });
         }
         let mut n = std::mem::MaybeUninit::<sys::semsafe_nominal_t>::zeroed();
@@ -364,6 +368,10 @@ impl Filter {
         }
         let st = unsafe { sys::semsafe_filter_step(self.raw, q.as_ptr(), qd.as_ptr(), q.len(), &n, command.as_mut_ptr(), command.len()) };
         check_msg(st, unsafe { sys::semsafe_filter_last_error(self.raw) })
+    }
+    /// Clears a latched protective stop and the rejection count; the next step filters again.
+    pub fn reset_protective_stop(&mut self) -> Result<()> {
+        check_msg(unsafe { sys::semsafe_filter_reset_protective_stop(self.raw) }, unsafe { sys::semsafe_filter_last_error(self.raw) })
     }
     pub fn diagnostics(&self) -> Diagnostics {
         let mut d = Diagnostics { struct_size: std::mem::size_of::<Diagnostics>() as u32, ..Default::default() };

@@ -1,5 +1,5 @@
 // Mirrors tests/capi through the safe wrapper: bad input → Err with status and message, the
-// previous safe command kept, and the closed loop (each TCP driven into the other arm) with h ≥ 0.
+// braking command written, and the closed loop (each TCP driven into the other arm) with h ≥ 0.
 use semsafe::*;
 use semsafe_sys as sys;
 
