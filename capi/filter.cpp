@@ -121,6 +121,8 @@ semsafe::FilterSettings convert(const semsafe_filter_settings_t& in) {
   // ranges: validate_settings below
   if (SEMSAFE_HAS_FIELD(semsafe_filter_settings_t, size, protective_stop_after)) s.protective_stop_after = in.protective_stop_after;
   if (SEMSAFE_HAS_FIELD(semsafe_filter_settings_t, size, brake_damping)) s.brake_damping = in.brake_damping;
+  if (SEMSAFE_HAS_FIELD(semsafe_filter_settings_t, size, step_budget_s)) s.step_budget_s = in.step_budget_s;
+  if (SEMSAFE_HAS_FIELD(semsafe_filter_settings_t, size, qp_work_budget)) s.qp_work_budget = in.qp_work_budget;
   if (in.max_obstacles > 4096 || in.max_moving_obstacles > 4096)
     fail(SEMSAFE_ERR_INVALID_ARGUMENT, "settings.max_obstacles / max_moving_obstacles must be in [0, 4096]");
   try {
@@ -167,6 +169,8 @@ semsafe_filter_settings_t to_c(const semsafe::FilterSettings& s, std::size_t max
   out.velocity_tracking_time_s = s.velocity_tracking_time_s;
   out.protective_stop_after = s.protective_stop_after;
   out.brake_damping = s.brake_damping;
+  out.step_budget_s = s.step_budget_s;
+  out.qp_work_budget = s.qp_work_budget;
   return out;
 }
 
@@ -516,6 +520,8 @@ semsafe_status_t semsafe_filter_get_diagnostics(const semsafe_filter_t* f_, sems
   full.protective_stop = d.protective_stop ? 1 : 0;
   full.consecutive_rejections = d.consecutive_rejections;
   full.braking = d.braking ? 1 : 0;
+  full.budget_exhausted = f->steps > 0 && accepted && d.budget_exhausted ? 1 : 0;
+  full.budget_exhaustions = d.budget_exhaustions;
   // only the fields the caller's layout has are written (an older, shorter struct stays intact)
   std::memcpy(out, &full, std::min<std::size_t>(size, sizeof full));
   out->struct_size = size;
@@ -576,6 +582,10 @@ semsafe_status_t semsafe_filter_update_settings(semsafe_filter_t* f_, const sems
     else if (SEMSAFE_HAS_FIELD(semsafe_filter_settings_t, settings->struct_size, max_semantic_rows) &&
              in.max_semantic_rows != cap.max_semantic_rows)
       fixed = "max_semantic_rows";
+    else if (SEMSAFE_HAS_FIELD(semsafe_filter_settings_t, settings->struct_size, step_budget_s) && in.step_budget_s != cap.step_budget_s)
+      fixed = "step_budget_s";
+    else if (SEMSAFE_HAS_FIELD(semsafe_filter_settings_t, settings->struct_size, qp_work_budget) && in.qp_work_budget != cap.qp_work_budget)
+      fixed = "qp_work_budget";
     if (fixed != nullptr)
       fail(SEMSAFE_ERR_INVALID_ARGUMENT, std::string("semsafe_filter_update_settings: settings.") + fixed +
                                              " is fixed at creation and cannot change between steps");

@@ -265,6 +265,12 @@ typedef struct semsafe_filter_settings_t {
                                         50 ms at 500 Hz; 0 = never latch, every rejection still brakes) */
   double brake_damping;              /* torque-level braking: g + c − brake_damping · M(q) q̇ within the torque limits [1/s]
                                         ([0, 1000]; default 50) */
+  /* --- appended in 0.1 --- */
+  double step_budget_s;              /* wall-time budget of one step from its entry [s] ([0, 1]; default 0.001; 0 = none;
+                                        fixed at creation). Checked before every solve and on every QP iteration: when it
+                                        runs out the step returns the braking fallback (outcome FALLBACK, budget_exhausted) */
+  int32_t qp_work_budget;            /* QP work budget of one step: active-set changes over the hard solve and the soft retries
+                                        together ([1, 10⁷]; default 1000; fixed at creation) */
 } semsafe_filter_settings_t;
 /* Fills the defaults of the C++ FilterSettings (and struct_size). NULL is ignored. [rt] */
 SEMSAFE_API void semsafe_filter_settings_default(semsafe_filter_settings_t* settings);
@@ -434,6 +440,9 @@ typedef struct semsafe_diagnostics_t {
   int32_t protective_stop;        /* 1: latched (semsafe_filter_step returns SEMSAFE_ERR_PROTECTIVE_STOP and brakes) */
   int32_t consecutive_rejections; /* rejected steps since the last accepted one */
   int32_t braking;                /* 1: the last step returned the braking command (rejected or stopped) */
+  /* --- appended in 0.1 --- */
+  int32_t budget_exhausted;       /* 1: the last accepted step ran out of step_budget_s or qp_work_budget and braked */
+  uint64_t budget_exhaustions;    /* accepted steps that ran out of their budget since creation */
 } semsafe_diagnostics_t;
 /* Copies the diagnostics of the last step. [rt] */
 SEMSAFE_API semsafe_status_t semsafe_filter_get_diagnostics(const semsafe_filter_t* filter, semsafe_diagnostics_t* out);

@@ -174,7 +174,7 @@ struct Summary {
   std::array<std::uint64_t, kNumBarrierCategories> rt_violating{};
   std::array<double, kNumBarrierCategories> rt_hmin{};
   std::array<std::uint64_t, 4> outcomes{};
-  std::uint64_t stale = 0, qp_iter_sum = 0, qp_iter_max = 0;
+  std::uint64_t stale = 0, qp_iter_sum = 0, qp_iter_max = 0, budget_exhaustions = 0;
   std::array<std::uint64_t, kNumBarrierCategories> t4_sem_violating{};
   // the independent judge: RT-loop episodes, the Table 4 Sem-CBF runs, silent steps of every
   // filtered run, and the smallest values of the RT-loop episodes
@@ -224,6 +224,7 @@ Summary summarize(const RunResults& res) {
     }
     ++s.outcomes[std::min<std::size_t>(c.outcome, 3)];
     s.stale += c.stale;
+    s.budget_exhaustions += c.budget_exhausted;
     s.qp_iter_sum += c.qp_iterations;
     s.qp_iter_max = std::max<std::uint64_t>(s.qp_iter_max, c.qp_iterations);
   }
@@ -266,6 +267,7 @@ double threshold_value(const std::string& key, const Summary& s) {
   if (key == "silent_violations") return static_cast<double>(s.judge_silent[0] + s.judge_silent[1] + s.judge_silent[2] + s.judge_silent[3]);
   if (key == "step_page_faults") return static_cast<double>(s.minflt + s.majflt);
   if (key == "fallbacks") return static_cast<double>(s.outcomes[3]);
+  if (key == "budget_exhaustions") return static_cast<double>(s.budget_exhaustions);
   return NAN;
 }
 
@@ -342,6 +344,7 @@ bool write_certificate(RunConfig& cfg, const RunResults& res, const std::vector<
   j["command_ready_us"] = to_json(s.ready);
   j["histograms"] = {{"compute_latency_us", histogram(s.wall_v)}, {"wakeup_jitter_us", histogram(s.jitter_v)}};
 
+  j["budget_exhaustions"] = s.budget_exhaustions;  // steps that ran out of their budget and braked (0 on a quiet machine)
   j["deadline_misses_step"] = s.miss_step;
   j["deadline_misses_platform"] = s.miss_platform;
   j["deadline_misses_platform_detail"] = {{"late_wakeup", s.miss_wakeup}, {"preempted_in_step", s.miss_preempted}, {"other", s.miss_other}};

@@ -256,6 +256,7 @@ void control_loop(ControlArgs a) {
       s.qp_iterations = static_cast<std::uint16_t>(std::min(fd.qp_iterations, 65535));
       s.outcome = static_cast<std::uint8_t>(fd.outcome);
       s.stale = fd.scene_stale;
+      s.budget_exhausted = fd.budget_exhausted;
       s.episode = static_cast<std::uint16_t>(episode_index);
       s.warmup = k_in_episode < cfg.warmup_cycles;
       const Diagnostics& jd = ep->judge_diagnostics();
@@ -350,6 +351,7 @@ std::vector<Threshold> default_thresholds() {
       {"silent_violations", 0, true, "violating steps the filter neither reported nor flagged (every filtered run)"},
       {"step_page_faults", 0, true, "page faults (minor + major) inside the step after each episode's warm-up cycles"},
       {"fallbacks", 0, false, "steps on which the filter fell back to braking (off by default)"},
+      {"budget_exhaustions", 0, false, "steps that ran out of their time or QP-work budget and braked (off by default; 0 expected on a quiet machine)"},
       {"deadline_misses_platform", 0, false, "deadline misses the platform caused (off by default; an RT kernel is needed)"},
   };
 }

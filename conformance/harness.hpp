@@ -28,6 +28,7 @@ struct CycleSample {
   std::uint8_t outcome = 0;       // FilterOutcome
   bool warmup = false;            // one of the first cycles of its episode
   bool stale = false;
+  bool budget_exhausted = false;  // the step ran out of its budget (step_budget_s, qp_work_budget) and braked
   enum Miss : std::uint8_t { kNone = 0, kStep = 1, kPlatformWakeup = 2, kPlatformPreempted = 3, kPlatformOther = 4 };
   std::uint8_t miss = kNone;
 };

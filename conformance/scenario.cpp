@@ -645,6 +645,7 @@ void Episode::finish() noexcept {
   diag_.reduced_mode = c_diag_.reduced_mode != 0;
   diag_.plant_lagging = c_diag_.plant_lagging != 0;
   diag_.tracking_error = c_diag_.tracking_error;
+  diag_.budget_exhausted = c_diag_.budget_exhausted != 0;
   if (c_status_ != SEMSAFE_OK) {
     ++st_.invalid;
     if (fault_ == nullptr) {  // bad input nobody injected: the episode failed

@@ -158,6 +158,7 @@ struct FilterDiagnostics {
   bool reduced_mode = false;
   bool plant_lagging = false;   // velocity level: the plant did not follow the previous command
   double tracking_error = 0.0;  // [rad/s]
+  bool budget_exhausted = false;  // the step ran out of its time or QP-work budget and braked
 };
 
 // A time step violates a category when its smallest barrier value is below −kViolationTolerance

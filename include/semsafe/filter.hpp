@@ -31,6 +31,7 @@
 #include <string>
 #include <vector>
 
+#include "semsafe/version.hpp"
 #include "semsafe/barriers/environment.hpp"
 #include "semsafe/barriers/rows.hpp"
 #include "semsafe/geometry.hpp"
@@ -73,6 +74,13 @@ struct FilterCapacity {
   int max_semantic_rows = 256;             // C_sem rows reserved for an attached scene's rules
   int qp_max_iterations = 500;
   int within_arm_min_separation = 3;       // self pairs within an arm: links at least this far apart
+  // The step's budget: wall time from entry [s] and QP work (active-set changes over the whole solve
+  // ladder, hard solve and soft retries together). Checked before every rung and inside every
+  // solve (per iteration); when either runs out the step returns the level's braking command
+  // (outcome kFallback, Diagnostics::budget_exhausted). 0 = no wall-time bound. Default 1 ms (half
+  // the 500 Hz period; the build option SEMSAFE_DEFAULT_STEP_BUDGET_S, 0 in sanitizer builds).
+  double step_budget_s = SEMSAFE_DEFAULT_STEP_BUDGET_S;
+  int qp_work_budget = 1000;
 };
 
 // Everything a filter is set up with.
@@ -160,6 +168,9 @@ struct Diagnostics {
   bool protective_stop = false;       // latched: every step brakes until reset_protective_stop()
   int consecutive_rejections = 0;     // rejected steps since the last accepted one
   bool braking = false;               // the last step returned the braking command (rejected or stopped)
+  // The step ran out of its budget (step_budget_s or qp_work_budget) and braked; how often so far.
+  bool budget_exhausted = false;
+  std::uint64_t budget_exhaustions = 0;
 };
 
 class CellFilter {

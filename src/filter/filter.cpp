@@ -80,7 +80,7 @@ void CellFilter::Impl::plan_rows() {
 
 StepStatus CellFilter::Impl::step(const Eigen::Ref<const Eigen::VectorXd>& q_in, const Eigen::Ref<const Eigen::VectorXd>& qd_in,
                                   const Nominal& nom, Eigen::Ref<Eigen::VectorXd> cmd) noexcept {
-  const auto t0 = std::chrono::steady_clock::now();
+  const auto t0 = step_t0 = std::chrono::steady_clock::now();
   check = validate_step_input(layout, q_in, qd_in, nom, cmd.size());
   if (!check.ok())  // the braking command; the diagnostics keep describing the last accepted step
     return reject(q_in.size() == n ? q_in.data() : nullptr, qd_in.size() == n ? qd_in.data() : nullptr, cmd);

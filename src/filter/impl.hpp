@@ -63,6 +63,10 @@ struct CellFilter::Impl {
   void solve(const Eigen::VectorXd& qd, Eigen::Ref<Eigen::VectorXd> cmd) noexcept;
   qp::Status solve_hard(int m) noexcept;
   qp::Status solve_soft(int m) noexcept;
+  // The budget left for the next rung: false (and budget_exhausted set) when time or QP work ran
+  // out; else the solver's caps set to what is left.
+  bool budget_left(qp::DenseQpSolver& solver) noexcept;
+  void account(qp::Status st) noexcept;  // after a solve: its work, and whether it ran out
   void take_solution(int m, Eigen::Ref<Eigen::VectorXd> cmd) noexcept;
   bool solution_holds(int m) const noexcept;
   void check_tracking(const Eigen::VectorXd& qd) noexcept;  // velocity level: Diagnostics::plant_lagging
@@ -104,6 +108,8 @@ struct CellFilter::Impl {
   semantics::SceneBuffer* scene_buffer = nullptr;
   semantics::StalePolicy stale_policy;
   long stale_steps = 0;  // consecutive steps on a stale scene (the stale policy's ramp)
+  std::chrono::steady_clock::time_point step_t0;  // entry of the step in progress (its budget)
+  int qp_work_used = 0;                           // active-set changes this step
 
   // The braking command's state (brake.cpp): the last usable state (torque level: carried forward
   // by the model while none arrives), the last command returned (velocity level: what the drive

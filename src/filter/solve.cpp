@@ -63,14 +63,37 @@ void CellFilter::Impl::check_tracking(const Eigen::VectorXd& qd) noexcept {
   }
 }
 
+bool CellFilter::Impl::budget_left(qp::DenseQpSolver& solver) noexcept {
+  const int work = s.qp_work_budget - qp_work_used;
+  double time = 0.0;  // 0: no wall-time bound
+  if (s.step_budget_s > 0.0) {
+    time = s.step_budget_s - std::chrono::duration<double>(std::chrono::steady_clock::now() - step_t0).count();
+    if (!(time > 0.0)) diag.budget_exhausted = true;
+  }
+  if (work <= 0) diag.budget_exhausted = true;
+  if (diag.budget_exhausted) return false;
+  solver.settings().max_iterations = std::min(s.qp_max_iterations, work);
+  solver.settings().time_limit_s = time;
+  return true;
+}
+
+// A solve's work counts against the step's budget; a solve stopped by the time left, or by the
+// work left (below its own per-solve cap), exhausted it.
+void CellFilter::Impl::account(qp::Status st) noexcept {
+  qp_work_used += result.iterations;
+  if (st == qp::Status::kTimeLimit || (st == qp::Status::kIterationLimit && qp_work_used >= s.qp_work_budget)) diag.budget_exhausted = true;
+}
+
 // The hard QP (every barrier row hard, the bounds of bounds()).
 qp::Status CellFilter::Impl::solve_hard(int m) noexcept {
   const RowSet& rows = out.rows();
   const qp::ProblemView hard_problem(P, qvec, rows.A.topRows(m), l.head(m), u.head(m), lb, ub);
   // the warm-start guess covers exactly the live rows (the C_sem block changes size)
   const std::span<const qp::ActiveSide> warm(warm_rows.data(), static_cast<std::size_t>(m));
+  if (!budget_left(hard)) return qp::Status::kTimeLimit;
   const qp::Status st = have_warm ? hard.solve(hard_problem, result, qp::WarmStart{warm, warm_bounds}) : hard.solve(hard_problem, result);
   diag.qp_iterations = result.iterations;
+  account(st);
   return st;
 }
 
@@ -92,8 +115,10 @@ qp::Status CellFilter::Impl::solve_soft(int m) noexcept {
   // one rung: the rows `soft(r)` selects soft, the others hard
   const auto attempt = [&](const auto& soft_row) {
     for (int r = 0; r < m; ++r) soft_rho[r] = soft_row(r) ? s.soft_rho : 0.0;
+    if (!budget_left(soft)) return qp::Status::kTimeLimit;
     const qp::Status status = soft.solve(soft_problem, result);
     diag.qp_iterations += result.iterations;
+    account(status);
     return status;
   };
   const auto semantic = [&](int r) { return category(r) == BarrierCategory::kSemantic; };
@@ -115,6 +140,9 @@ void CellFilter::Impl::solve(const Eigen::VectorXd& qd, Eigen::Ref<Eigen::Vector
   const RowSet& rows = out.rows();
   diag.acceleration_relaxed = false;
   diag.qp_solution_rejected = false;
+  diag.budget_exhausted = false;
+  qp_work_used = 0;
+  diag.qp_iterations = 0;
   const int m = rows.size;
   l.head(m).noalias() = rows.A.topRows(m) * u_nom;
   l.head(m) = rows.b.head(m) - l.head(m);
@@ -129,6 +157,7 @@ void CellFilter::Impl::solve(const Eigen::VectorXd& qd, Eigen::Ref<Eigen::Vector
     diag.qp_solution_rejected = true;  // reported solved, but outside its own rows or bounds: not used
     st = qp::Status::kIterationLimit;
   }
+  if (diag.budget_exhausted) ++diag.budget_exhaustions;
   if (st != qp::Status::kSolved || !result.x().allFinite()) {
     fallback(qd, cmd);
     diag.outcome = FilterOutcome::kFallback;

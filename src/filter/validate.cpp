@@ -132,6 +132,7 @@ void validate_settings(const FilterSettings& s) {
       {"semantic_tilt_robustness_rad", s.semantic_tilt_robustness_rad, 0.0, 0.5, false},
       {"recovery_gain", s.recovery_gain, 1.0, 100.0, false},
       {"brake_damping", s.brake_damping, 0.0, 1e3, false},
+      {"step_budget_s", s.step_budget_s, 0.0, 1.0, false},
   };
   auto check = [](const std::string& name, double v, double lo, double hi, bool lo_open) {
     if (std::isnan(v) || (std::isinf(v) && v != hi)) throw Error(ErrorCode::kNotFinite, "settings." + name + " is not finite");
@@ -155,7 +156,8 @@ void validate_settings(const FilterSettings& s) {
                       // 0: every QP that needs an iteration fails (exercises the braking fallback; the C ABI wants ≥ 1)
                       {"qp_max_iterations", s.qp_max_iterations, 0, 1000000},
                       {"within_arm_min_separation", s.within_arm_min_separation, 1, 16},
-                      {"protective_stop_after", s.protective_stop_after, 0, 1000000}};
+                      {"protective_stop_after", s.protective_stop_after, 0, 1000000},
+                      {"qp_work_budget", s.qp_work_budget, 1, 10000000}};
   for (const Int& i : ints)
     if (i.value < i.lo || i.value > i.hi)
       throw Error(ErrorCode::kInvalidArgument, std::string("settings.") + i.name + " = " + std::to_string(i.value) + " is outside its range [" +

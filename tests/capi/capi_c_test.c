@@ -491,6 +491,7 @@ static void protective_stop_run(const semsafe_cell_t* cell, semsafe_filter_level
   semsafe_sim_settings_default(&ss);
   semsafe_filter_settings_default(&fs);
   CHECK(fs.protective_stop_after == 25 && fs.brake_damping == 50.0);
+  CHECK(fs.step_budget_s >= 0.0 && fs.step_budget_s <= 1e-3 && fs.qp_work_budget == 1000);
   if (!torque) { /* a stiff velocity loop, and the filter told its time constant */
     ss.actuation = SEMSAFE_ACTUATION_VELOCITY;
     ss.velocity_bandwidth_rad_s = 500.0;
@@ -514,7 +515,7 @@ static void protective_stop_run(const semsafe_cell_t* cell, semsafe_filter_level
   nom.targets = t;
   nom.target_count = 2;
   d.struct_size = sizeof d;
-  CHECK(sizeof d == 184);
+  CHECK(sizeof d == 192);
   for (k = 0; k < 150; ++k) { /* 0.3 s of motion */
     CHECK_STATUS(semsafe_sim_get_state(sim, q, qd, N), SEMSAFE_OK);
     CHECK_STATUS(semsafe_filter_step(f, q, qd, N, &nom, cmd, N), SEMSAFE_OK);
@@ -1457,6 +1458,13 @@ static void test_runtime_settings(const semsafe_cell_t* cell, const char* models
   got.max_semantic_rows = 3;
   CHECK_STATUS(semsafe_filter_update_settings(f, &got), SEMSAFE_ERR_INVALID_ARGUMENT);
   got.max_semantic_rows = s.max_semantic_rows;
+  got.step_budget_s = 0.5e-3;
+  CHECK_STATUS(semsafe_filter_update_settings(f, &got), SEMSAFE_ERR_INVALID_ARGUMENT);
+  CHECK(strstr(semsafe_filter_last_error(f), "step_budget_s") != NULL);
+  got.step_budget_s = s.step_budget_s;
+  got.qp_work_budget = 7;
+  CHECK_STATUS(semsafe_filter_update_settings(f, &got), SEMSAFE_ERR_INVALID_ARGUMENT);
+  got.qp_work_budget = s.qp_work_budget;
   got.period_s = -1.0;
   CHECK_STATUS(semsafe_filter_update_settings(f, &got), SEMSAFE_ERR_INVALID_ARGUMENT);
   got.period_s = NAN;

@@ -290,6 +290,56 @@ TEST_P(BothLevels, ProtectiveStopLatchesAndOnlyResetClearsIt) {
   EXPECT_TRUE(f.protective_stop());
 }
 
+// The step's budget: QP work (active-set changes over the whole ladder) and wall time. A step that
+// runs out of either returns the braking fallback, flagged and counted; with the budget the same
+// step is solved (the problem really needs more than one active-set change, and the rows take
+// longer than a nanosecond to build).
+TEST_P(BothLevels, StepBudgetExhaustionBrakesAndIsReported) {
+  const FilterLevel level = GetParam();
+  Eigen::VectorXd qd0;
+  const auto run = [&](FilterSettings s, Eigen::VectorXd& cmd) {
+    CellFilter f(cell(), level, s, semsafe::testing::cell_environment());
+    Eigen::VectorXd q = home(f), qd = Eigen::VectorXd::Constant(f.dof(), 0.2);
+    qd0 = qd;
+    cmd.resize(f.dof());
+    Nominal nom;
+    nom.source = Nominal::Source::kJointCommand;  // every joint pushed far past its limits: many rows and bounds active
+    nom.joint_command = Eigen::VectorXd::Constant(f.dof(), level == FilterLevel::kTorque ? 500.0 : 3.0);
+    EXPECT_EQ(f.step(q, qd, nom, cmd), StepStatus::kOk);
+    return f.diagnostics();
+  };
+  FilterSettings ample;
+  ample.step_budget_s = 0.0;  // no wall bound: deterministic
+  Eigen::VectorXd solved, braked;
+  const Diagnostics d0 = run(ample, solved);
+  EXPECT_FALSE(d0.budget_exhausted);
+  EXPECT_NE(d0.outcome, FilterOutcome::kFallback);
+  ASSERT_GT(d0.qp_iterations, 1);
+  FilterSettings tight = ample;
+  tight.qp_work_budget = 1;
+  const Diagnostics d1 = run(tight, braked);
+  EXPECT_TRUE(d1.budget_exhausted);
+  EXPECT_EQ(d1.budget_exhaustions, 1u);
+  EXPECT_EQ(d1.outcome, FilterOutcome::kFallback);
+  EXPECT_LE(d1.qp_iterations, 1);
+  // the braking fallback: velocity level q̇ − clamp(q̇, ±a_max T); torque level within the limits
+  const JointLayout L(cell());
+  for (int c = 0; c < L.dof(); ++c) {
+    if (level == FilterLevel::kVelocity) {
+      const double dv = L.acceleration_max()[c] * ample.period_s;
+      EXPECT_NEAR(braked[c], qd0[c] - std::clamp(qd0[c], -dv, dv), 1e-15);
+    } else {
+      EXPECT_LE(std::abs(braked[c]), L.torque_max()[c] + 1e-12);
+    }
+  }
+  FilterSettings instant = ample;
+  instant.step_budget_s = 1e-9;  // gone before the first solve
+  const Diagnostics d2 = run(instant, braked);
+  EXPECT_TRUE(d2.budget_exhausted);
+  EXPECT_EQ(d2.outcome, FilterOutcome::kFallback);
+  EXPECT_EQ(d2.qp_iterations, 0);
+}
+
 // Before any accepted step the torque level compensates gravity from the first usable q on; with
 // no usable q ever given the command is zero (nothing is known about what holds the arm up).
 TEST(TorqueFilter, BrakesAgainstGravityBeforeTheFirstAcceptedStep) {

@@ -440,6 +440,8 @@ class Filter(_Handle):
             "protective_stop": bool(d.protective_stop),
             "consecutive_rejections": d.consecutive_rejections,
             "braking": bool(d.braking),
+            "budget_exhausted": bool(d.budget_exhausted),
+            "budget_exhaustions": d.budget_exhaustions,
         }
 
     def reset_protective_stop(self):

@@ -55,7 +55,9 @@ class FilterSettings(Structure):
                 # appended in 0.1
                 ("velocity_tracking_time_s", c_double),
                 # appended in 0.1
-                ("protective_stop_after", c_int32), ("brake_damping", c_double)]
+                ("protective_stop_after", c_int32), ("brake_damping", c_double),
+                # appended in 0.1
+                ("step_budget_s", c_double), ("qp_work_budget", c_int32)]
 
 
 class Obstacle(Structure):
@@ -98,7 +100,9 @@ class Diagnostics(Structure):
                 # appended in 0.1
                 ("plant_lagging", c_int32), ("tracking_error", c_double),
                 # appended in 0.1
-                ("protective_stop", c_int32), ("consecutive_rejections", c_int32), ("braking", c_int32)]
+                ("protective_stop", c_int32), ("consecutive_rejections", c_int32), ("braking", c_int32),
+                # appended in 0.1
+                ("budget_exhausted", c_int32), ("budget_exhaustions", c_uint64)]
 
 
 ATTRIBUTES = ("electronic", "fragile", "liquid", "hot", "sharp", "dense", "human", "container", "target", "food",

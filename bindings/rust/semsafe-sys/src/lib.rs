@@ -107,6 +107,9 @@ pub struct semsafe_filter_settings_t {
     // appended in 0.1
     pub protective_stop_after: i32,
     pub brake_damping: c_double,
+    // appended in 0.1
+    pub step_budget_s: c_double,
+    pub qp_work_budget: i32,
 }
 
 #[repr(C)]
@@ -199,6 +202,9 @@ pub struct semsafe_diagnostics_t {
     pub protective_stop: i32,
     pub consecutive_rejections: i32,
     pub braking: i32,
+    // appended in 0.1
+    pub budget_exhausted: i32,
+    pub budget_exhaustions: u64,
 }
 
 pub enum semsafe_scene_t {}
@@ -451,7 +457,7 @@ mod tests {
             semsafe_stale_policy_default(p.as_mut_ptr());
             assert_eq!(p.assume_init().struct_size as usize, size_of::<semsafe_stale_policy_t>());
         }
-        assert_eq!(size_of::<semsafe_diagnostics_t>(), 184);
+        assert_eq!(size_of::<semsafe_diagnostics_t>(), 192);
         assert_eq!(size_of::<semsafe_scene_object_t>(), 8 * 24);
         assert_eq!(size_of::<semsafe_rule_t>(), 56);
         assert_eq!(size_of::<semsafe_task_target_t>(), 8 + 8 * 22);
