@@ -74,7 +74,7 @@ set(SEMSAFE_THIRD_PARTY_libccd PkgConfig::CCD)
 set(SEMSAFE_THIRD_PARTY_SuiteSparse semsafe::SuiteSparse)
 set(SEMSAFE_THIRD_PARTY_nlohmann_json nlohmann_json::nlohmann_json)
 
-set(SEMSAFE_DEFAULT_STEP_BUDGET_S "1e-3" CACHE STRING "default wall-time budget of a filter step [s] (0 = none; sanitizer builds use 0)")
+set(SEMSAFE_DEFAULT_STEP_BUDGET_S "0" CACHE STRING "default wall-time budget of a filter step [s] (0 = none, deterministic; a real-time deployment sets e.g. 1e-3)")
 configure_file(cmake/version.hpp.in ${CMAKE_CURRENT_BINARY_DIR}/include/semsafe/version.hpp @ONLY)
 set(SEMSAFE_PUBLIC_INCLUDE_DIRS
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>

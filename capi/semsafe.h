@@ -266,9 +266,10 @@ typedef struct semsafe_filter_settings_t {
   double brake_damping;              /* torque-level braking: g + c − brake_damping · M(q) q̇ within the torque limits [1/s]
                                         ([0, 1000]; default 50) */
   /* --- appended in 0.1 --- */
-  double step_budget_s;              /* wall-time budget of one step from its entry [s] ([0, 1]; default 0.001; 0 = none;
-                                        fixed at creation). Checked before every solve and on every QP iteration: when it
-                                        runs out the step returns the braking fallback (outcome FALLBACK, budget_exhausted) */
+  double step_budget_s;              /* wall-time budget of one step from its entry [s] ([0, 1]; default 0 = none, the step is
+                                        deterministic; a real-time loop sets it, e.g. 0.001; fixed at creation). Checked before
+                                        every solve and on every QP iteration: when it runs out the step returns the braking
+                                        fallback (outcome FALLBACK, budget_exhausted) */
   int32_t qp_work_budget;            /* QP work budget of one step: active-set changes over the hard solve and the soft retries
                                         together ([1, 10⁷]; default 1000; fixed at creation) */
 } semsafe_filter_settings_t;

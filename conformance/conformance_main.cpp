@@ -201,7 +201,10 @@ void control_loop(ControlArgs a) {
     rec.name = sc->name;
     rec.seed = sc->seed;
     rec.description = sc->description;
-    auto ep = std::make_unique<Episode>(*a.cell, *sc, FilterLevel::kTorque, FilterMode::kSem, cfg.scene_max_age_s);
+    // the real-time loop runs the filter with its wall-time budget at the certificate's step budget
+    FilterSettings fs;
+    fs.step_budget_s = cfg.step_budget_us * 1e-6;
+    auto ep = std::make_unique<Episode>(*a.cell, *sc, FilterLevel::kTorque, FilterMode::kSem, cfg.scene_max_age_s, fs);
     {
       std::lock_guard<std::mutex> lk(sh.mu);
       sh.episode = ep.get();

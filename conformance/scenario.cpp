@@ -131,6 +131,10 @@ semsafe_filter_settings_t to_c_settings(const FilterSettings& s, const Environme
   c.max_semantic_rows = s.max_semantic_rows;
   c.semantic_speed_robustness = s.semantic_speed_robustness;
   c.velocity_tracking_time_s = s.velocity_tracking_time_s;
+  c.protective_stop_after = s.protective_stop_after;
+  c.brake_damping = s.brake_damping;
+  c.step_budget_s = s.step_budget_s;
+  c.qp_work_budget = s.qp_work_budget;
   return c;
 }
 

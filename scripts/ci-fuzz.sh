@@ -20,7 +20,7 @@ start=$(date +%s)
 for tool in clang-14 clang++-14; do
   command -v "$tool" >/dev/null || { echo "[fuzz] FAILED: $tool not found (Debian: clang-14, libclang-rt-14-dev)"; exit 1; }
 done
-CC=clang-14 CXX=clang++-14 cmake -S "$here" -B "$build" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSEMSAFE_DEFAULT_STEP_BUDGET_S=0 \
+CC=clang-14 CXX=clang++-14 cmake -S "$here" -B "$build" -DCMAKE_BUILD_TYPE=RelWithDebInfo \
   -DSEMSAFE_FUZZ=ON -DSEMSAFE_TEST_ONLY=capi -DSEMSAFE_BUILD_BENCHMARKS=OFF \
   -DSEMSAFE_FUZZ_SECONDS="$seconds" \
   "-DCMAKE_CXX_FLAGS=-fsanitize=address,undefined,fuzzer-no-link -fno-omit-frame-pointer" >/dev/null

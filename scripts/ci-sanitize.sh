@@ -61,7 +61,7 @@ esac
 echo "[sanitize] scope: $scope"
 
 san="-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined"
-cmake -S "$here" -B "$build" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSEMSAFE_DEFAULT_STEP_BUDGET_S=0 \
+cmake -S "$here" -B "$build" -DCMAKE_BUILD_TYPE=RelWithDebInfo \
   -DSEMSAFE_WARNINGS_AS_ERRORS=OFF -DSEMSAFE_BUILD_BENCHMARKS=OFF \
   -DCMAKE_C_COMPILER=gcc -DCMAKE_CXX_COMPILER=g++ \
   "-DCMAKE_C_FLAGS=$san" "-DCMAKE_CXX_FLAGS=$san" \

@@ -77,8 +77,11 @@ struct FilterCapacity {
   // The step's budget: wall time from entry [s] and QP work (active-set changes over the whole solve
   // ladder, hard solve and soft retries together). Checked before every rung and inside every
   // solve (per iteration); when either runs out the step returns the level's braking command
-  // (outcome kFallback, Diagnostics::budget_exhausted). 0 = no wall-time bound. Default 1 ms (half
-  // the 500 Hz period; the build option SEMSAFE_DEFAULT_STEP_BUDGET_S, 0 in sanitizer builds).
+  // (outcome kFallback, Diagnostics::budget_exhausted). 0 = no wall-time bound (the default, the
+  // build option SEMSAFE_DEFAULT_STEP_BUDGET_S): a step cut by the wall clock brakes instead of
+  // finishing its soft retry, which is safe only where a late command is worse — a real-time
+  // loop sets it (the conformance RT loop: 1 ms, half the 500 Hz period). The QP-work budget is
+  // deterministic and always on.
   double step_budget_s = SEMSAFE_DEFAULT_STEP_BUDGET_S;
   int qp_work_budget = 1000;
 };

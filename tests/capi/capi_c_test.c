@@ -491,7 +491,7 @@ static void protective_stop_run(const semsafe_cell_t* cell, semsafe_filter_level
   semsafe_sim_settings_default(&ss);
   semsafe_filter_settings_default(&fs);
   CHECK(fs.protective_stop_after == 25 && fs.brake_damping == 50.0);
-  CHECK(fs.step_budget_s >= 0.0 && fs.step_budget_s <= 1e-3 && fs.qp_work_budget == 1000);
+  CHECK(fs.step_budget_s == 0.0 && fs.qp_work_budget == 1000);
   if (!torque) { /* a stiff velocity loop, and the filter told its time constant */
     ss.actuation = SEMSAFE_ACTUATION_VELOCITY;
     ss.velocity_bandwidth_rad_s = 500.0;
