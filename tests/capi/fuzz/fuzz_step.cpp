@@ -62,8 +62,12 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     static double vmax[12], tmax[12];
     static const bool have_limits = semsafe_cell_joint_limits(fuzz::dual_cell(), nullptr, nullptr, vmax, tmax, 12) == SEMSAFE_OK;
     fuzz::require(have_limits, "joint limits");
+    // torque: within ±τ_max; velocity: within ±v_max, or — when the measured q̇ is already beyond it
+    // (accepted up to twice the limit) — the reachable value nearest it, so never past 2 v_max
     const double* lim = level == 1 ? tmax : vmax;
-    for (size_t i = 0; i < 12; ++i) fuzz::require(std::isfinite(u[i]) && std::abs(u[i]) <= lim[i] * (1.0 + 1e-12), "command finite, within the limits");
+    const double factor = level == 1 ? 1.0 : 2.0;
+    for (size_t i = 0; i < 12; ++i)
+      fuzz::require(std::isfinite(u[i]) && std::abs(u[i]) <= factor * lim[i] * (1.0 + 1e-12), "command finite, within the limits");
   } else {
     fuzz::require(std::memcmp(u, before, sizeof u) == 0, "a short output array is not written");
   }
