@@ -63,24 +63,20 @@ void CellFilter::Impl::predict(double dt) noexcept {
 // level: g + c − D M q̇ at the measured state, or at the model's prediction of it from the last
 // usable state under the commands sent since (predict()).
 void CellFilter::Impl::brake(const double* q, const double* qd, Eigen::Ref<Eigen::VectorXd> cmd) noexcept {
-  const bool q_ok = usable_q(q), qd_ok = usable_qd(qd);
-  const double dt = s.period_s;
+  const bool qd_ok = usable_qd(qd);
   if (level() == FilterLevel::kVelocity) {
     for (int c = 0; c < n; ++c) {
       const double v0 = qd_ok ? qd[c] : last_out[c];
       const double vmax = layout.velocity_max()[c];
       cmd[c] = std::clamp(v0 - std::clamp(v0, -velocity_step(c), velocity_step(c)), -vmax, vmax);
     }
-    if (q_ok) {
-      brake_q = Eigen::Map<const Eigen::VectorXd>(q, n);
-      have_brake_q = true;
-    }
-    last_out = cmd;
+    last_out = cmd;  // (the velocity level needs no braking state beyond it)
     return;
   }
   // torque level: the state to brake at — measured where usable, else the last usable state
   // carried forward by the model under the command that was sent (dead reckoning)
-  if (have_brake_q && !(q_ok && qd_ok)) predict(dt);
+  const bool q_ok = usable_q(q);
+  if (have_brake_q && !(q_ok && qd_ok)) predict(s.period_s);
   if (q_ok) {
     brake_q = Eigen::Map<const Eigen::VectorXd>(q, n);
     have_brake_q = true;
