@@ -388,8 +388,12 @@ SEMSAFE_API void semsafe_task_target_set(semsafe_task_target_t* target, const do
  *     gravity is compensated from the first usable q on. Only when no usable q was ever passed is
  *     the torque command zero. Without measurements the hold is open loop and lasts as long as the
  *     model matches the arm: a latched protective stop is the cue to engage the mechanical brakes.
+ * When the state (q, qd) is usable and only the nominal is bad, or while STOPPED with a usable state,
+ * the braking command is not sent as it is: it is the nominal of a full filter step, so every barrier
+ * holds while the arm brakes (the diagnostics then describe that step: outcome FALLBACK, braking 1).
+ * With a bad state no barrier can be evaluated and the braking command is sent as it is.
  * The braking command is written whenever command_out is usable (non-NULL, n_out == dof): the output
- * is never NaN and never uninitialised. A rejection leaves the filter's other state (warm start,
+ * is never NaN and never uninitialised. A rejected state leaves the filter's other state (warm start,
  * last safe command, nominal, the diagnostics other than the rejection fields) as it was, also when
  * the input passed validation and the step produced a non-finite result. */
 SEMSAFE_API semsafe_status_t semsafe_filter_step(semsafe_filter_t* filter, const double* q, const double* qd, size_t n,

@@ -216,7 +216,11 @@ class CellFilter {
   // and holds the arm as long as the model matches the plant (the simulator: 1.1 cm of TCP travel
   // from 1.2 rad/s, then still, over 2 s of NaN states); on a real arm a latched protective stop
   // is the cue to engage the mechanical brakes.
-  // A rejection leaves every other piece of filter state (warm start, last_safe_command(),
+  // With a usable state and a bad nominal, and while STOPPED with a usable state, the braking
+  // command is the nominal of a full filter step (every barrier row holds while the arm brakes;
+  // the diagnostics describe that step, outcome kFallback, braking set; last_safe_command() is
+  // its result). With a bad state no row can be built and the braking command goes out as it is.
+  // A rejected state leaves every other piece of filter state (warm start, last_safe_command(),
   // nominal_command(), the diagnostics but the rejection fields) exactly as it was, also when
   // the step is rejected after the core ran (a non-finite result).
   StepStatus step(const Eigen::Ref<const Eigen::VectorXd>& q, const Eigen::Ref<const Eigen::VectorXd>& qd,

@@ -126,6 +126,22 @@ void CellFilter::Impl::accepted(const Eigen::VectorXd& q, const Eigen::VectorXd&
   diag.braking = false;
 }
 
+void CellFilter::Impl::braked(const Eigen::VectorXd& q, const Eigen::VectorXd& qd, const Eigen::Ref<Eigen::VectorXd>& cmd) noexcept {
+  brake_q = q;
+  brake_qd = qd;
+  have_brake_q = true;
+  last_out = cmd;
+  if (!diag.protective_stop) {
+    ++diag.consecutive_rejections;
+    if (s.protective_stop_after > 0 && diag.consecutive_rejections >= s.protective_stop_after) diag.protective_stop = true;
+    diag.status = StepStatus::kInvalidInput;
+  } else {
+    diag.status = check.ok() ? StepStatus::kProtectiveStop : StepStatus::kInvalidInput;
+  }
+  diag.braking = true;
+  diag.outcome = FilterOutcome::kFallback;
+}
+
 void CellFilter::Impl::save_state() noexcept {
   std::copy(warm_rows.begin(), warm_rows.end(), saved.warm_rows.begin());
   std::copy(warm_bounds.begin(), warm_bounds.end(), saved.warm_bounds.begin());

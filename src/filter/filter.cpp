@@ -82,15 +82,13 @@ StepStatus CellFilter::Impl::step(const Eigen::Ref<const Eigen::VectorXd>& q_in,
                                   const Nominal& nom, Eigen::Ref<Eigen::VectorXd> cmd) noexcept {
   const auto t0 = step_t0 = std::chrono::steady_clock::now();
   check = validate_step_input(layout, q_in, qd_in, nom, cmd.size());
-  if (!check.ok())  // the braking command; the diagnostics keep describing the last accepted step
+  // a bad state: the braking command open loop (no rows can be built without the state); the
+  // diagnostics keep describing the last accepted step
+  if (!check.ok() && !nominal_field(check.field))
     return reject(q_in.size() == n ? q_in.data() : nullptr, qd_in.size() == n ? qd_in.data() : nullptr, cmd);
-  if (diag.protective_stop) {  // latched: brake at the measured state until reset_protective_stop()
-    brake(q_in.data(), qd_in.data(), cmd);
-    diag.braking = true;
-    diag.status = StepStatus::kProtectiveStop;
-    diag.outcome = FilterOutcome::kFallback;
-    return diag.status;
-  }
+  // a good state with a bad nominal, or a latched protective stop: the braking command is the
+  // nominal of a full filter step (the rows hold while the arm brakes)
+  const bool braking = !check.ok() || diag.protective_stop;
   save_state();
   diag.active.clear();
   diag.slack_max = diag.slack_sum = 0.0;
@@ -99,7 +97,7 @@ StepStatus CellFilter::Impl::step(const Eigen::Ref<const Eigen::VectorXd>& q_in,
   const Eigen::VectorXd& qd = qdbuf = qd_in;
   check_tracking(qd);
   ctx.update(q, qd, have_command ? &last_safe : nullptr, s.period_s, s.sampled_data_correction);
-  nominal(q, qd, nom);
+  nominal(q, qd, braking ? nullptr : &nom);
   objective();
   diag.status = StepStatus::kOk;
   const bool rows_ok = build_rows();
@@ -112,12 +110,13 @@ StepStatus CellFilter::Impl::step(const Eigen::Ref<const Eigen::VectorXd>& q_in,
   }
   if (!cmd.allFinite()) {  // never send, never keep a non-finite command: the core's writes undone
     restore_state();
-    check = InputCheck{StepStatus::kInvalidInput, InputField::kCommand, InputProblem::kResult, -1, 0.0, 0.0, 0.0};
+    if (check.ok()) check = InputCheck{StepStatus::kInvalidInput, InputField::kCommand, InputProblem::kResult, -1, 0.0, 0.0, 0.0};
     return reject(q.data(), qd.data(), cmd);
   }
   last_safe = cmd;
   have_command = have_command || rows_ok;
-  accepted(q, qd, cmd);
+  if (braking) braked(q, qd, cmd);
+  else accepted(q, qd, cmd);
   finish(t0, cmd);
   return diag.status;
 }

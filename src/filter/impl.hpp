@@ -19,6 +19,12 @@
 
 namespace semsafe {
 
+// A field of the nominal (the state may still be good: the step then brakes through the filter).
+constexpr bool nominal_field(InputField f) noexcept {
+  return f == InputField::kPosture || f == InputField::kJointCommand || f == InputField::kTargets || f == InputField::kTargetPose ||
+         f == InputField::kTargetVelocity || f == InputField::kTargetRotation;
+}
+
 // Per arm: the nominal controller's and the objective's working memory.
 struct ArmNominal {
   Eigen::MatrixXd Pblock;  // objective block
@@ -47,6 +53,8 @@ struct CellFilter::Impl {
   void brake(const double* q, const double* qd, Eigen::Ref<Eigen::VectorXd> cmd) noexcept;
   void predict(double dt) noexcept;  // torque level: the braking state one period ahead by the model
   void accepted(const Eigen::VectorXd& q, const Eigen::VectorXd& qd, const Eigen::Ref<Eigen::VectorXd>& cmd) noexcept;
+  // a filtered braking step (a bad nominal or a latched stop): counted like a rejection
+  void braked(const Eigen::VectorXd& q, const Eigen::VectorXd& qd, const Eigen::Ref<Eigen::VectorXd>& cmd) noexcept;
   bool usable_q(const double* q) const noexcept;
   bool usable_qd(const double* qd) const noexcept;
   void save_state() noexcept;     // before the core runs
@@ -54,7 +62,8 @@ struct CellFilter::Impl {
   bool build_rows() noexcept;                                   // planned rows, then C_sem, then the torque map
   void finish(std::chrono::steady_clock::time_point t0, const Eigen::Ref<Eigen::VectorXd>& cmd) noexcept;  // diagnostics
   // nominal.cpp
-  void nominal(const Eigen::VectorXd& q, const Eigen::VectorXd& qd, const Nominal& nom) noexcept;
+  // u_nom from `nom`, or (nom == nullptr) the braking command at the measured state
+  void nominal(const Eigen::VectorXd& q, const Eigen::VectorXd& qd, const Nominal* nom) noexcept;
   void nominal_from_targets(const Eigen::VectorXd& q, const Eigen::VectorXd& qd, const Nominal& nom) noexcept;
   void objective() noexcept;
   void fallback(const Eigen::VectorXd& qd, Eigen::Ref<Eigen::VectorXd> cmd) noexcept;

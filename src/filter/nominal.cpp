@@ -8,7 +8,7 @@
 
 namespace semsafe {
 
-void CellFilter::Impl::nominal(const Eigen::VectorXd& q, const Eigen::VectorXd& qd, const Nominal& nom) noexcept {
+void CellFilter::Impl::nominal(const Eigen::VectorXd& q, const Eigen::VectorXd& qd, const Nominal* nom) noexcept {
   for (std::size_t ai = 0; ai < ctx.arms.size(); ++ai) {
     const barriers::ArmContext& a = ctx.arms[ai];
     ArmNominal& w = arm_nominal[ai];
@@ -28,8 +28,9 @@ void CellFilter::Impl::nominal(const Eigen::VectorXd& q, const Eigen::VectorXd& 
       w.Nv.noalias() -= w.Jpinv * a.J;
     }
   }
-  if (nom.source == Nominal::Source::kJointCommand) u_nom = nom.joint_command;
-  else nominal_from_targets(q, qd, nom);
+  if (nom == nullptr) brake(q.data(), qd.data(), u_nom);
+  else if (nom->source == Nominal::Source::kJointCommand) u_nom = nom->joint_command;
+  else nominal_from_targets(q, qd, *nom);
 }
 
 // Nominal command per arm (eqs 20–23 velocity, 30–33 torque) into u_nom.

@@ -162,9 +162,10 @@ TEST_P(BothLevels, RejectsBadInputAndBrakes) {
   EXPECT_EQ(f.step(shortq, qd, nom, cmd), StepStatus::kInvalidInput);
   nom.source = Nominal::Source::kJointCommand;
   nom.joint_command = Eigen::VectorXd::Constant(f.dof(), std::numeric_limits<double>::infinity());
+  EXPECT_EQ(f.last_safe_command(), safe);  // a bad state leaves the last filtered command untouched
   EXPECT_EQ(f.step(q, qd, nom, cmd), StepStatus::kInvalidInput);
   EXPECT_EQ(f.diagnostics().consecutive_rejections, 4);
-  EXPECT_EQ(f.last_safe_command(), safe);  // the last accepted step's command, untouched
+  EXPECT_EQ(f.last_safe_command(), cmd);  // a bad nominal at a good state: the filtered brake
   // at rest the braking command holds the arm: zero velocity, or the torque that holds it
   // against gravity (RNEA at q̇ = q̈ = 0, computed apart from the filter)
   for (int a = 0; a < f.arms(); ++a) {
@@ -192,6 +193,9 @@ TEST_P(BothLevels, BrakingCommandMatchesItsClosedForm) {
   for (int c = 0; c < n; ++c) qd[c] = (c % 2 ? -0.3 : 0.3) * L.velocity_max()[c] / 3.14;
   Nominal nom;
   ASSERT_EQ(f.step(q, qd, nom, cmd), StepStatus::kOk);
+  // velocity level: the drive followed the command (else the acceleration bounds start from the
+  // last command, and the braking nominal of a good state is filtered like any other)
+  if (level == FilterLevel::kVelocity) qd = cmd;
   Nominal broken = nom;
   broken.source = Nominal::Source::kJointCommand;
   broken.joint_command = Eigen::VectorXd::Constant(n, std::numeric_limits<double>::quiet_NaN());
@@ -210,8 +214,10 @@ TEST_P(BothLevels, BrakingCommandMatchesItsClosedForm) {
   if (level == FilterLevel::kVelocity) {
     for (int c = 0; c < n; ++c) {
       const double dv = L.acceleration_max()[c] * s.period_s;
-      EXPECT_NEAR(cmd[c], qd[c] - std::clamp(qd[c], -dv, dv), 1e-15);
+      EXPECT_NEAR(cmd[c], qd[c] - std::clamp(qd[c], -dv, dv), 1e-12);
     }
+    EXPECT_TRUE(f.diagnostics().braking);
+    EXPECT_EQ(f.diagnostics().outcome, FilterOutcome::kFallback);
     // then the sensor fails: the ramp goes on from the last command, to zero
     const Eigen::VectorXd nan_qd = Eigen::VectorXd::Constant(n, std::numeric_limits<double>::quiet_NaN());
     Eigen::VectorXd prev = cmd;
@@ -249,6 +255,77 @@ TEST_P(BothLevels, BrakingCommandMatchesItsClosedForm) {
     expect_torque(pq, pqd, cmd, 1e-6);  // the filter's prediction of the state is the plant's
   }
   for (int c = 0; c < n; ++c) EXPECT_LT(std::abs(pqd[c]), 0.02 * std::abs(qd[c]) + 1e-9);  // braked (D = 50/s, 0.12 s)
+}
+
+// A bad nominal at a good state brakes through the filter: the command is exactly the one the
+// same filter returns for the braking command given as its nominal (a peer filter fed the closed
+// form: velocity level q̇ − clamp(q̇, ±a_max·T), torque level RNEA with q̈ = −D q̇), so every row
+// holds while the arm brakes; counted as a rejection all the same. The arms are driven into the
+// table and each other first, so that the rows are active when the nominal breaks.
+TEST_P(BothLevels, ABadNominalBrakesThroughTheRows) {
+  const FilterLevel level = GetParam();
+  FilterSettings s;
+  s.protective_stop_after = 0;  // not latched here: only the braking matters
+  CellFilter f(cell(), level, s, semsafe::testing::cell_environment());
+  CellFilter peer(cell(), level, s, semsafe::testing::cell_environment());
+  const JointLayout& L = f.layout();
+  const int n = f.dof();
+  sim::SimSettings ss;
+  ss.hard_stops = false;
+  sim::CellSimulator plant(cell(), ss);
+  Eigen::VectorXd q = home(f), qd = Eigen::VectorXd::Zero(n), cmd(n), cmd_peer(n);
+  for (int a = 0; a < 2; ++a) {
+    ASSERT_EQ(plant.set_state(a, q.segment(6 * a, 6), qd.segment(6 * a, 6)), sim::Status::kOk);
+    plant.set_mode(a, level == FilterLevel::kTorque ? sim::ActuationMode::kTorque : sim::ActuationMode::kVelocity);
+  }
+  Nominal nom, broken, closed;
+  nom.source = broken.source = closed.source = Nominal::Source::kJointCommand;
+  broken.joint_command = Eigen::VectorXd::Constant(n, std::numeric_limits<double>::quiet_NaN());
+  closed.joint_command.resize(n);
+  int braked = 0, constrained = 0;
+  double worst = 0.0;
+  for (int k = 0; k < 400; ++k) {
+    plant.get_state(q, qd);
+    const bool fault = k >= 100 && k % 10 < 4;
+    if (level == FilterLevel::kVelocity) nom.joint_command = 3.0 * (-q);
+    else nom.joint_command = Eigen::VectorXd::Zero(n);  // torque: no gravity compensation, the arms fall
+    if (fault) {
+      for (int a = 0; a < f.arms(); ++a) {
+        if (level == FilterLevel::kVelocity) {
+          for (int c = 6 * a; c < 6 * a + 6; ++c) {
+            const double dv = L.acceleration_max()[c] * s.period_s;
+            closed.joint_command[c] = std::clamp(qd[c] - std::clamp(qd[c], -dv, dv), -L.velocity_max()[c], L.velocity_max()[c]);
+          }
+        } else {
+          const Model& m = cell().robots[static_cast<std::size_t>(a)].model;
+          Data d(m);
+          const Eigen::VectorXd qdd = -s.brake_damping * qd.segment(6 * a, 6);
+          Eigen::VectorXd tau = rnea(m, d, q.segment(6 * a, 6), qd.segment(6 * a, 6), qdd);
+          for (int j = 0; j < 6; ++j) tau[j] = std::clamp(tau[j], -L.torque_max()[6 * a + j], L.torque_max()[6 * a + j]);
+          closed.joint_command.segment(6 * a, 6) = tau;
+        }
+      }
+      ASSERT_EQ(f.step(q, qd, broken, cmd), StepStatus::kInvalidInput) << k;
+      ASSERT_EQ(peer.step(q, qd, closed, cmd_peer), StepStatus::kOk) << k;
+      EXPECT_TRUE(f.diagnostics().braking);
+      EXPECT_EQ(f.diagnostics().outcome, FilterOutcome::kFallback);
+      EXPECT_GT(f.diagnostics().consecutive_rejections, 0);
+      const double scale = level == FilterLevel::kTorque ? 1.0 + cmd_peer.cwiseAbs().maxCoeff() : 1.0;
+      worst = std::max(worst, (cmd - cmd_peer).cwiseAbs().maxCoeff() / scale);
+      ++braked;
+      constrained += (cmd - closed.joint_command).cwiseAbs().maxCoeff() > 1e-6;  // the rows changed the brake
+    } else {
+      ASSERT_EQ(f.step(q, qd, nom, cmd), StepStatus::kOk) << k;
+      ASSERT_EQ(peer.step(q, qd, nom, cmd_peer), StepStatus::kOk) << k;
+    }
+    plant.set_command(cmd);
+    plant.step(s.period_s);
+  }
+  std::printf("%d filtered braking steps, %d of them changed by the rows, largest difference to the peer %.3g\n", braked, constrained,
+              worst);
+  EXPECT_EQ(braked, 120);
+  EXPECT_GT(constrained, 0);
+  EXPECT_LE(worst, 1e-9);
 }
 
 // Consecutive rejections latch the protective stop at the configured count; while latched even
