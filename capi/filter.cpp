@@ -510,7 +510,7 @@ semsafe_status_t semsafe_filter_get_diagnostics(const semsafe_filter_t* f_, sems
   full.scene_stale = f->steps > 0 && d.scene_stale ? 1 : 0;
   full.scene_sequence = f->steps > 0 ? d.scene_sequence : 0;
   // age_s reads the reader's current slot: this runs on the filter's (the reader's) thread
-  full.scene_age_s = f->scene != nullptr ? f->scene->buffer.age_s() : std::numeric_limits<double>::infinity();
+  full.scene_age_s = f->scene != nullptr ? f->scene->buffer.age_s(f->scene->buffer.now_s()) : std::numeric_limits<double>::infinity();
   full.semantic_rows = f->steps > 0 ? d.semantic_rows : 0;
   full.reduced_mode = f->steps > 0 && d.reduced_mode ? 1 : 0;
   full.acceleration_relaxed = f->steps > 0 && d.acceleration_relaxed ? 1 : 0;

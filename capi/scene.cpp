@@ -28,9 +28,9 @@ namespace {
 
 namespace sem = semsafe::semantics;
 
-double stamp_or_now(double stamp_s) {
+double stamp_or_now(const SceneHandle& h, double stamp_s) {
   if (!std::isfinite(stamp_s)) fail(SEMSAFE_ERR_NOT_FINITE, "stamp_s is not finite");
-  return stamp_s <= 0.0 ? sem::steady_now_s() : stamp_s;
+  return stamp_s <= 0.0 ? h.buffer.now_s() : stamp_s;
 }
 
 const char* subject_part(sem::SubjectKind k) {
@@ -320,7 +320,7 @@ semsafe_status_t semsafe_scene_set_json(semsafe_scene_t* s_, const char* scene_j
   if (h == nullptr) return SEMSAFE_ERR_NULL_ARGUMENT;
   return guarded(h->last_error, sizeof h->last_error, nullptr, 0, [&] {
     if (scene_json == nullptr) fail(SEMSAFE_ERR_NULL_ARGUMENT, "semsafe_scene_set_json: scene_json is NULL");
-    const double stamp = stamp_or_now(stamp_s);
+    const double stamp = stamp_or_now(*h, stamp_s);
     const sem::Scene scene = sem::parse_scene(scene_json, h->limits, "scene");
     if (rules_json != nullptr && *rules_json != '\0') {
       sem::RuleSet rules = sem::parse_rules(rules_json, h->context, &scene, "rules");
@@ -365,7 +365,7 @@ semsafe_status_t semsafe_scene_set(semsafe_scene_t* s_, const semsafe_scene_desc
     if (desc->struct_size >= kSceneDescV1 && !std::isfinite(desc->stamp_s)) fail(SEMSAFE_ERR_NOT_FINITE, "desc.stamp_s is not finite");
     sem::RuleSet rules;
     const sem::Scene scene = scene_from_desc(*h, *desc, rules);
-    publish(*h, scene, &rules, stamp_or_now(desc->stamp_s));
+    publish(*h, scene, &rules, stamp_or_now(*h, desc->stamp_s));
   });
 }
 
@@ -383,6 +383,20 @@ semsafe_status_t semsafe_scene_set_max_age(semsafe_scene_t* s_, double max_age_s
   if (max_age_s <= 0) return report(h->last_error, sizeof h->last_error, SEMSAFE_ERR_INVALID_ARGUMENT, "semsafe_scene_set_max_age: max_age_s = %g must be > 0", max_age_s);
   h->buffer.set_max_age_s(max_age_s);
   return SEMSAFE_OK;
+}
+
+semsafe_status_t semsafe_scene_set_clock(semsafe_scene_t* s_, semsafe_clock_fn clock, void* user) {
+  auto* h = H(s_);
+  if (h == nullptr) return SEMSAFE_ERR_NULL_ARGUMENT;
+  if (clock != nullptr && !std::isfinite(clock(user)))
+    return report(h->last_error, sizeof h->last_error, SEMSAFE_ERR_NOT_FINITE, "semsafe_scene_set_clock: the clock returned a non-finite time");
+  h->buffer.set_clock(clock, user);
+  return SEMSAFE_OK;
+}
+
+double semsafe_scene_time_s(const semsafe_scene_t* s_) {
+  const auto* h = H(s_);
+  return h != nullptr ? h->buffer.now_s() : std::numeric_limits<double>::quiet_NaN();
 }
 
 semsafe_status_t semsafe_scene_rule_count(const semsafe_scene_t* s_, size_t* count) {

@@ -656,6 +656,16 @@ SEMSAFE_API semsafe_status_t semsafe_scene_set(semsafe_scene_t* scene, const sem
 SEMSAFE_API semsafe_status_t semsafe_scene_published_count(const semsafe_scene_t* scene, uint64_t* count);
 /* Changes the max age (> 0, finite). Any thread, [rt]. */
 SEMSAFE_API semsafe_status_t semsafe_scene_set_max_age(semsafe_scene_t* scene, double max_age_s);
+/* The clock of this scene's stamps and ages [s]: by default semsafe_steady_time_s(). A loop that
+ * runs on another time base (a simulator faster than real time, the robot controller's clock) sets
+ * its own: the filter reads the scene's age (staleness, the prediction of moving objects) on it, and
+ * a stamp_s ≤ 0 means clock(user). The clock must be callable from the control thread without a lock
+ * or I/O and return finite seconds (checked once here: SEMSAFE_ERR_NOT_FINITE). Set it before the
+ * first publication, while no writer and no filter step runs. NULL restores the steady clock. [setup] */
+typedef double (*semsafe_clock_fn)(void* user);
+SEMSAFE_API semsafe_status_t semsafe_scene_set_clock(semsafe_scene_t* scene, semsafe_clock_fn clock, void* user);
+/* The scene's clock now [s] (NaN for NULL). [rt] */
+SEMSAFE_API double semsafe_scene_time_s(const semsafe_scene_t* scene);
 /* Number of active merged rules of the last successful publication and the name of rule k
  * ("not_above(ur5e.held:starbucks_cup, laptop)"; NULL when out of range; owned by the scene, valid
  * until the next publication). [writer] */

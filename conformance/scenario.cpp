@@ -470,7 +470,14 @@ FilterSettings matched_to_plant(FilterSettings s) {
 }
 }  // namespace
 
-Episode::Episode(const CellFile& cf, const Scenario& scenario, FilterLevel level, FilterMode mode, double scene_max_age_s, FilterSettings settings_in)
+double Episode::episode_clock(void* episode) {
+  constexpr double kClockOrigin = 1000.0;  // any positive origin: a stamp ≤ 0 means "now" to the C ABI
+  const auto* e = static_cast<const Episode*>(episode);
+  return kClockOrigin + e->k_ * e->period_s_;
+}
+
+Episode::Episode(const CellFile& cf, const Scenario& scenario, FilterLevel level, FilterMode mode, double scene_max_age_s, FilterSettings settings_in,
+                 bool simulated_clock)
     : scenario_(scenario),
       level_(level),
       mode_(mode),
@@ -510,6 +517,10 @@ Episode::Episode(const CellFile& cf, const Scenario& scenario, FilterLevel level
   semsafe_scene_t* scene = nullptr;
   check_c(semsafe_scene_create(cf.handle(), &ss, &scene, err, sizeof err), "semsafe_scene_create", err);
   scene_.reset(scene);
+  if (simulated_clock) {
+    check_c(semsafe_scene_set_clock(scene, &Episode::episode_clock, this), "semsafe_scene_set_clock", semsafe_scene_last_error(scene));
+    judge_buffer_.set_clock(&Episode::episode_clock, this);
+  }
   // Sem-CBF: the scene with its rules; Geo-CBF: the scene's geometry (what the arms hold, which
   // is collision geometry) without any rule; no filter: the scene is not attached
   const std::string rules = rules_json(mode == FilterMode::kGeo ? sem::MergedRules{} : scenario.rules);
@@ -726,7 +737,7 @@ sem::Scene Scenario::scene_at(double t_s) const {
 }
 
 void Episode::publish_scene(const sem::Scene& scene) {
-  const double now = sem::steady_now_s();
+  const double now = semsafe_scene_time_s(scene_.get());
   const std::string rules = rules_json(mode_ == FilterMode::kGeo ? sem::MergedRules{} : scenario_.rules);
   const std::string doc = sem::to_json(scene);
   check_c(semsafe_scene_set_json(scene_.get(), doc.c_str(), rules.c_str(), now), "semsafe_scene_set_json", semsafe_scene_last_error(scene_.get()));
@@ -734,7 +745,7 @@ void Episode::publish_scene(const sem::Scene& scene) {
 }
 
 void Episode::publish_update(const sem::MergedRules* filter_rules) {
-  const double now = sem::steady_now_s();
+  const double now = semsafe_scene_time_s(scene_.get());
   const std::string rules = rules_json(mode_ == FilterMode::kGeo ? sem::MergedRules{} : filter_rules ? *filter_rules : scenario_.rules);
   check_c(semsafe_scene_set_json(scene_.get(), scenario_.scene_json.c_str(), rules.c_str(), now), "semsafe_scene_set_json",
           semsafe_scene_last_error(scene_.get()));

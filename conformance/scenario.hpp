@@ -205,8 +205,11 @@ struct EpisodeStats {
 class Episode {
  public:
   // `scene_max_age_s`: the filter's scene is stale after this age (the judge never goes stale).
+  // `simulated_clock`: the scenes' stamps and ages run on the episode's own time (step × period)
+  // instead of the steady clock, so that staleness and the prediction of moving objects do not
+  // depend on how fast the machine runs (the soak; a real-time harness keeps the steady clock).
   Episode(const CellFile& cell, const Scenario& scenario, FilterLevel level, FilterMode mode, double scene_max_age_s = 1e9,
-          FilterSettings settings = {});
+          FilterSettings settings = {}, bool simulated_clock = false);
   Episode(const Episode&) = delete;
   ~Episode();
   Episode& operator=(const Episode&) = delete;
@@ -291,6 +294,7 @@ class Episode {
   FilterDiagnostics diag_;
   Mat3 down_;
   int total_steps_ = 0, k_ = 0;
+  static double episode_clock(void* episode);  // the simulated clock [s]: kClockOrigin + k · period
   bool failed_ = false;
   EpisodeStats st_;
   // the executed trajectory for the independent judge (capacity: total_steps_, set up front)

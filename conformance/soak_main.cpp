@@ -12,7 +12,7 @@
 //   keep_out_target   an arm's target lies inside an object it must keep out of
 //   liquid_over       the UR5e carries the filled cup to a target jittered around and beyond the
 //                     laptop (Table 4's electronics scene)
-//   stale_scene       random episodes whose scene is never refreshed and goes stale after 0.3–1 s
+//   stale_scene       random episodes whose scene is never refreshed and goes stale after 0.3–3 s
 //   nominal_faults    random episodes whose nominal turns, twice, into NaN (10 steps, rejected),
 //                     ±10⁶ (10 steps) and ± the joint limits (50 steps), the sign flipping each step
 //   sweep_prism       the UR10e's wet funnel swept straight across the laptop's not_above prism, in
@@ -26,8 +26,8 @@
 // DIR/worst_<family>_<level>.csv (conformance/plot_soak_trace.py draws it) with its geometry every
 // 10 steps in DIR/worst_<family>_<level>_geometry.json (conformance/plot_soak_episode.py renders
 // the cell at the judge's worst step and around it).
-// stale_scene and moving_object depend on the wall clock (when the scene goes stale; the scene's
-// age by which a moving object is extrapolated), so their episodes reproduce only approximately.
+// The scenes' stamps and ages run on each episode's simulated clock (step × period), so every
+// episode, stale_scene and moving_object included, reproduces exactly from its seed.
 // Exit status: 0 when no episode violated silently (and, with --fail-on violations, none violated
 // at all), 3 otherwise, 1 on errors, 2 on bad arguments.
 #include <algorithm>
@@ -125,7 +125,7 @@ Scenario make_scenario(const Cell& cell, const Job& j, double seconds, double& m
     }
     case 4: {  // stale_scene
       Scenario sc = random_scenario(cell, j.seed, seconds);
-      max_age = 0.3 + 0.35 * (u(rng) + 1.0);
+      max_age = 0.3 + 1.35 * (u(rng) + 1.0);  // stale from 0.3–3 s of the episode's clock on
       sc.name = "stale_" + sc.name;
       return sc;
     }
@@ -228,7 +228,7 @@ Outcome run_job(const CellFile& cf, const Job& j, double seconds, std::ostream* 
     double max_age = 1e9;
     const Scenario sc = make_scenario(cf.cell(), j, seconds, max_age);
     o.name = sc.name;
-    Episode e(cf, sc, j.level, FilterMode::kSem, max_age);
+    Episode e(cf, sc, j.level, FilterMode::kSem, max_age, FilterSettings{}, /*simulated_clock=*/true);
     const bool moving = !sc.moving_objects.empty();
     if (frames) {  // the episode images: the static scene once, then a frame every 10 steps
       (*frames)["name"] = sc.name;
@@ -399,13 +399,15 @@ int main(int argc, char** argv) {
       }
       je["steps"] = s.steps;
       je["judge"] = {{"violating_steps", viol}, {"silent_steps", silent}, {"min_value", minv}, {"worst_violated", o.worst}};
-      je["outcomes"] = {{"slack", s.slack}, {"fallback", s.fallback}, {"invalid", s.invalid}};
+      je["outcomes"] = {{"slack", s.slack}, {"fallback", s.fallback}, {"invalid", s.invalid}, {"stale", s.stale}};
       je["task_completed"] = s.task_completed;
+      char digest[20];
+      std::snprintf(digest, sizeof digest, "%016llx", static_cast<unsigned long long>(s.command_digest));
+      je["command_digest"] = digest;  // FNV-1a of every command sent: equal digests, equal episodes
       eps.push_back(je);
     }
     std::filesystem::create_directories(out_dir);
-    // the worst episode of each family and level, replayed with a per-step trace (exactly, except
-    // stale_scene and moving_object: their scene ages run on the wall clock, so a replay may differ)
+    // the worst episode of each family and level, replayed exactly with a per-step trace
     std::vector<std::string> trace_files;
     if (traces)
       for (int l = 0; l < 2; ++l)

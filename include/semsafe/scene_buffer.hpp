@@ -145,7 +145,8 @@ class SceneBuffer {
   // Compiles (scene, rules) into the back slot and publishes it. If compile_scene throws, nothing
   // is published and the reader keeps the current scene (a rejected scene never replaces the
   // current one); the exception propagates. Returns the new sequence number.
-  std::uint64_t publish(const Scene& scene, const MergedRules& rules, double stamp_s = steady_now_s());
+  std::uint64_t publish(const Scene& scene, const MergedRules& rules, double stamp_s);
+  std::uint64_t publish(const Scene& scene, const MergedRules& rules) { return publish(scene, rules, now_s()); }
   // Copies an already compiled scene into the back slot and publishes it (throws kCapacity if it
   // does not fit; then nothing is published).
   std::uint64_t publish(const CompiledScene& compiled);
@@ -159,11 +160,23 @@ class SceneBuffer {
   const CompiledScene* acquire() noexcept;
   // The scene returned by the last acquire() (nullptr if none yet). Does not look for a newer one.
   const CompiledScene* current() const noexcept;
-  // Age of the current scene [s] at `now_s` (∞ when there is none).
-  double age_s(double now_s = steady_now_s()) const noexcept;
+  // Age of the current scene [s] at `now_s` (default: now_s()) (∞ when there is none).
+  double age_s(double now_s) const noexcept;
+  double age_s() const noexcept { return age_s(now_s()); }
   // True when there is no current scene or it is older than max_age_s(): the filter must then
   // apply the declared StalePolicy.
-  bool is_stale(double now_s = steady_now_s()) const noexcept;
+  bool is_stale(double now_s) const noexcept;
+  bool is_stale() const noexcept { return is_stale(now_s()); }
+
+  // --- the clock of stamps and ages ---
+  // By default steady_now_s(). A caller whose control loop runs on another time base (a simulator
+  // stepping faster than real time, the robot controller's own clock) sets `clock(user)` [s]: the
+  // filter then reads the scene's age on it, and publish() without a stamp uses it. Set it before
+  // the first publication, from the set-up thread (not while a writer or the reader runs); nullptr
+  // restores the steady clock. The clock must be callable from the 500 Hz thread (no lock, no I/O).
+  using ClockFn = double (*)(void* user);
+  void set_clock(ClockFn clock, void* user) noexcept;
+  double now_s() const noexcept { return clock_ != nullptr ? clock_(clock_user_) : steady_now_s(); }
 
   // --- any thread ---
   void set_max_age_s(double max_age_s) noexcept;
@@ -175,6 +188,8 @@ class SceneBuffer {
   SceneCapacity capacity_;
   TripleBuffer<CompiledScene> buffer_;
   std::uint64_t next_sequence_ = 1;  // writer-owned
+  ClockFn clock_ = nullptr;
+  void* clock_user_ = nullptr;
   alignas(64) std::atomic<double> max_age_s_;
   std::atomic<std::uint64_t> published_{0};
 };

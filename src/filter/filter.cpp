@@ -128,7 +128,7 @@ bool CellFilter::Impl::build_rows() noexcept {
   diag.scene_sequence = 0;
   if (scene_buffer) {
     const semantics::CompiledScene* scene = scene_buffer->acquire();
-    const double now = semantics::steady_now_s();  // one clock reading for staleness and the scene's age
+    const double now = scene_buffer->now_s();  // one clock reading (the scene's clock) for staleness and age
     diag.scene_stale = scene_buffer->is_stale(now);
     diag.scene_sequence = scene ? scene->sequence : 0;
     // the stale policy phases in over ramp_s of control time (counted in steps: deterministic,

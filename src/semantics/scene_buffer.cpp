@@ -189,6 +189,11 @@ const CompiledScene* SceneBuffer::acquire() noexcept {
 
 const CompiledScene* SceneBuffer::current() const noexcept { return buffer_.has_value() ? &buffer_.reader_slot() : nullptr; }
 
+void SceneBuffer::set_clock(ClockFn clock, void* user) noexcept {
+  clock_ = clock;
+  clock_user_ = clock != nullptr ? user : nullptr;
+}
+
 double SceneBuffer::age_s(double now_s) const noexcept {
   if (!buffer_.has_value()) return std::numeric_limits<double>::infinity();
   return now_s - buffer_.reader_slot().stamp_s;

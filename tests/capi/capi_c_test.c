@@ -942,6 +942,8 @@ static void test_scene_bad_input(const semsafe_cell_t* cell, const char* models)
  * (from the simulator's TCP pose and the grasp, independent of the filter) must never enter the
  * laptop's footprint prism inflated by the rule's margin with the scene attached, and must enter
  * it in the same loop without the scene (so the check can fail). Also: staleness. */
+static double test_clock(void* user) { return *(const double*)user; }
+
 static double run_cup_loop(const semsafe_cell_t* cell, semsafe_scene_t* scene, double* min_h_sem, int* stale_steps) {
   semsafe_filter_t* f = NULL;
   semsafe_sim_t* sim = NULL;
@@ -1061,6 +1063,32 @@ static void test_scene_closed_loop(const semsafe_cell_t* cell) {
     CHECK_STATUS(semsafe_filter_step(f, q, qd, N, &nom, cmd, N), SEMSAFE_OK);
     CHECK_STATUS(semsafe_filter_get_diagnostics(f, &dg), SEMSAFE_OK);
     CHECK(dg.scene_stale == 0 && dg.scene_sequence == 2 && dg.scene_age_s < 5.0);
+    /* the scene's own clock: stamps (stamp_s 0 = now) and ages on it, the wall clock irrelevant */
+    {
+      double now = 50.0;
+      CHECK_STATUS(semsafe_scene_set_clock(s, test_clock, &now), SEMSAFE_OK);
+      CHECK(semsafe_scene_time_s(s) == 50.0);
+      CHECK(isnan(semsafe_scene_time_s(NULL)));
+      CHECK_STATUS(semsafe_scene_set_max_age(s, 0.1), SEMSAFE_OK);
+      CHECK_STATUS(semsafe_scene_set(s, &d), SEMSAFE_OK); /* d.stamp_s = 0: stamped 50.0 */
+      now = 50.08;
+      CHECK_STATUS(semsafe_filter_step(f, q, qd, N, &nom, cmd, N), SEMSAFE_OK);
+      CHECK_STATUS(semsafe_filter_get_diagnostics(f, &dg), SEMSAFE_OK);
+      CHECK(dg.scene_stale == 0 && fabs(dg.scene_age_s - 0.08) < 1e-12);
+      now = 50.1 + 1e-9;
+      CHECK_STATUS(semsafe_filter_step(f, q, qd, N, &nom, cmd, N), SEMSAFE_OK);
+      CHECK_STATUS(semsafe_filter_get_diagnostics(f, &dg), SEMSAFE_OK);
+      CHECK(dg.scene_stale == 1 && fabs(dg.scene_age_s - (0.1 + 1e-9)) < 1e-12);
+      now = NAN; /* a clock that fails is refused when set */
+      CHECK_STATUS(semsafe_scene_set_clock(s, test_clock, &now), SEMSAFE_ERR_NOT_FINITE);
+      CHECK(strstr(semsafe_scene_last_error(s), "non-finite") != NULL);
+      CHECK_STATUS(semsafe_scene_set_clock(NULL, test_clock, &now), SEMSAFE_ERR_NULL_ARGUMENT);
+      CHECK_STATUS(semsafe_scene_set_clock(s, NULL, NULL), SEMSAFE_OK); /* the steady clock again */
+      CHECK(fabs(semsafe_scene_time_s(s) - semsafe_steady_time_s()) < 1.0);
+      CHECK_STATUS(semsafe_filter_step(f, q, qd, N, &nom, cmd, N), SEMSAFE_OK);
+      CHECK_STATUS(semsafe_filter_get_diagnostics(f, &dg), SEMSAFE_OK);
+      CHECK(dg.scene_stale == 1); /* stamped 50 s on the other clock: far from now */
+    }
     semsafe_filter_destroy(f);
   }
   semsafe_scene_destroy(s);

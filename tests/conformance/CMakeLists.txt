@@ -103,6 +103,12 @@ foreach(_case "random_rules;2800" "keep_out_target;2482" "swap_holding;5761")
                                     --level velocity --jobs 1 --no-traces --out ${_out}/soak_regression_velocity_${_fam} --fail-on violations)
   set_tests_properties(soak_regression_velocity_${_fam} PROPERTIES LABELS "conformance;soak" TIMEOUT 300)
 endforeach()
+# Every episode reproduces exactly from its seed, the scene-age families included (their scenes'
+# stamps and ages run on the episode's simulated clock): two runs, one of them on two jobs, give
+# the same command digests.
+add_test(NAME soak_reproducible COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_soak_reproducible.py $<TARGET_FILE:semsafe-soak>
+                                  ${_out}/soak_reproducible)
+set_tests_properties(soak_reproducible PROPERTIES LABELS "conformance;soak;python" TIMEOUT 600)
 # The worst-episode images: the soak's geometry frames and both renderers (Debian's python3 with
 # matplotlib, installed by scripts/setup-deps.sh).
 add_test(NAME soak_episode_images COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_soak_images.py $<TARGET_FILE:semsafe-soak>

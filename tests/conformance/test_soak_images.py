@@ -1,8 +1,7 @@
 #!/usr/bin/env python3
 """The soak's worst-episode images (usage: test_soak_images.py <semsafe-soak> <out dir>).
 
-One liquid_over episode at the torque level with traces (a static scene: the replay is exact; the
-stale_scene and moving_object families depend on wall-clock scene ages); both renderers run over
+One liquid_over episode at the torque level with traces (every replay is exact); both renderers run over
 its directory and write a PNG per worst episode; the geometry file's worst value is the smallest
 clearance the soak's report gives, and the per-step trace has it at the geometry's worst step (the
 three are written by different code paths, the report from the first run)."""
