@@ -52,7 +52,7 @@ inline constexpr uint32_t kDiagnosticsV1 = offsetof(semsafe_diagnostics_t, scene
 inline constexpr uint32_t kSceneSettingsV1 = sizeof(semsafe_scene_settings_t);
 inline constexpr uint32_t kSceneDescV1 = offsetof(semsafe_scene_desc_t, safety_limits);
 inline constexpr uint32_t kSafetyLimitsV1 = sizeof(semsafe_safety_limits_t);
-inline constexpr uint32_t kStalePolicyV1 = sizeof(semsafe_stale_policy_t);
+inline constexpr uint32_t kStalePolicyV1 = offsetof(semsafe_stale_policy_t, tcp_speed_max_mps);  // 0.1 as first released
 inline constexpr uint32_t kSimSettingsV1 = sizeof(semsafe_sim_settings_t);
 static_assert(kFilterSettingsV1 == 256, "the first released semsafe_filter_settings_t layout is 256 bytes");
 static_assert(kDiagnosticsV1 == 112, "the first released semsafe_diagnostics_t layout is 112 bytes");

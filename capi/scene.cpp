@@ -420,6 +420,12 @@ void semsafe_stale_policy_default(semsafe_stale_policy_t* p) {
   p->extra_margin_m = d.extra_margin_m;
   p->speed_scale = d.speed_scale;
   p->force_reduced_limits = d.force_reduced_limits ? 1 : 0;
+  p->tcp_speed_max_mps = d.limits.tcp_speed_mps;
+  p->elbow_speed_max_mps = d.limits.elbow_speed_mps;
+  p->momentum_max_kgmps = d.limits.momentum_kgmps;
+  p->deceleration_mps2 = d.deceleration_mps2;
+  p->object_speed_mps = d.object_speed_mps;
+  p->margin_growth_max_m = d.margin_growth_max_m;
 }
 
 semsafe_status_t semsafe_filter_attach_scene(semsafe_filter_t* f_, semsafe_scene_t* s_, const semsafe_stale_policy_t* policy) {
@@ -454,6 +460,19 @@ semsafe_status_t semsafe_filter_attach_scene(semsafe_filter_t* f_, semsafe_scene
     p.extra_margin_m = in.extra_margin_m;
     p.speed_scale = in.speed_scale;
     p.force_reduced_limits = in.force_reduced_limits != 0;
+    if (in.struct_size >= sizeof(semsafe_stale_policy_t)) {  // the appended fields (an older caller: the defaults)
+      p.limits = {in.tcp_speed_max_mps, in.elbow_speed_max_mps, in.momentum_max_kgmps};
+      p.deceleration_mps2 = in.deceleration_mps2;
+      p.object_speed_mps = in.object_speed_mps;
+      p.margin_growth_max_m = in.margin_growth_max_m;
+      for (const double v : {in.tcp_speed_max_mps, in.elbow_speed_max_mps, in.momentum_max_kgmps})
+        if (std::isnan(v)) fail(SEMSAFE_ERR_NOT_FINITE, "stale policy: a speed or momentum limit is NaN");
+      for (const double v : {in.deceleration_mps2, in.object_speed_mps, in.margin_growth_max_m})
+        if (!std::isfinite(v)) fail(SEMSAFE_ERR_NOT_FINITE, "stale policy: deceleration_mps2 / object_speed_mps / margin_growth_max_m is not finite");
+    } else if (in.struct_size > kStalePolicyV1) {
+      fail(SEMSAFE_ERR_INVALID_ARGUMENT, "stale policy.struct_size " + num(in.struct_size) + " cuts a field in two (" + num(kStalePolicyV1) +
+                                             " or " + num(sizeof(semsafe_stale_policy_t)) + ")");
+    }
     if (f->scene != nullptr && f->scene != h) f->scene->attached = nullptr;
     f->filter.attach_scene(&h->buffer, p);
     f->scene = h;

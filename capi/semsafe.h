@@ -682,6 +682,21 @@ typedef struct semsafe_stale_policy_t {
   double extra_margin_m;         /* added to every keep_out / not_above margin (≥ 0; default 0.05) */
   double speed_scale;            /* multiplies every speed_near v_max and speed limit ((0, 1]; default 0.5) */
   int32_t force_reduced_limits;  /* 1 (default): the reduced limit set for every arm */
+  /* --- appended in 0.1 (a stale scene slows the arms); read only when struct_size covers them ---
+   * Limits in force for every arm while the scene is stale — also when it carried no speed rule or
+   * limit, and while no scene was ever published — each the stricter of the scene's and this, times
+   * speed_scale; INFINITY disables one. The TCP limit also holds the held object's point farthest
+   * from the TCP. Where the scene has no normal limit to blend from, a limit comes down from the
+   * speed the arm had on the first stale step at deceleration_mps2 (or over the 0.5 s ramp when that
+   * is longer), so that no stale step starts infeasible. Defaults: UR's recovery-mode limits. */
+  double tcp_speed_max_mps;      /* > 0 (default 0.25) */
+  double elbow_speed_max_mps;    /* > 0 (default 0.25) */
+  double momentum_max_kgmps;     /* > 0 (default 10) */
+  double deceleration_mps2;      /* ≥ 0, finite (default 0.5; 0: over the ramp alone) */
+  /* while stale every keep_out / not_above margin also grows by object_speed_mps × the scene's age,
+   * up to margin_growth_max_m: what an object nobody sees may have moved since the capture */
+  double object_speed_mps;       /* ≥ 0, finite (default 0.1) */
+  double margin_growth_max_m;    /* ≥ 0, finite (default 0.2) */
 } semsafe_stale_policy_t;
 /* Fills defaults. NULL is ignored. [rt] */
 SEMSAFE_API void semsafe_stale_policy_default(semsafe_stale_policy_t* policy);

@@ -80,6 +80,21 @@ struct StalePolicy {
   // (0: at once), its rate entering the rows as a moving boundary, so that a rule kept at its
   // boundary stays feasible instead of starting the stale phase violated by the whole margin.
   double ramp_s = 0.5;
+  // Limits in force for every arm while stale, whether or not the scene carried speed rules or
+  // limits, and also while no scene was ever published (each applies with the stricter of the
+  // scene's own and `speed_scale`). Defaults: UR's recovery-mode limits (250 mm/s at the TCP and the
+  // elbow, 10 kg·m/s), the most conservative fixed set UR documents for moving an arm whose
+  // surroundings are uncertain. ∞ disables one. The held object's point farthest from the TCP is
+  // held to the TCP limit as well.
+  LimitSet limits{0.25, 0.25, 10.0};
+  // Where a limit has no normal value to blend from, it comes down from the speed of the stale
+  // phase's first step (so that the first stale step is feasible) at this TCP deceleration, or over
+  // ramp_s when that is longer (momentum and elbow follow the TCP's schedule).
+  double deceleration_mps2 = 0.5;
+  // While stale, every keep_out / not_above margin grows by object_speed_mps × the scene's age
+  // (capped at margin_growth_max_m): what an object no one sees may have moved since the capture.
+  double object_speed_mps = 0.1;
+  double margin_growth_max_m = 0.2;
 };
 
 // Everything the 500 Hz side reads. Sized at construction to a SceneCapacity; never resized.

@@ -19,7 +19,8 @@ RowSet::RowSet(int capacity, int n)
       b(Eigen::VectorXd::Zero(capacity)),
       h(Eigen::VectorXd::Zero(capacity)),
       category(static_cast<std::size_t>(capacity), BarrierCategory::kLimit),
-      name_id(static_cast<std::size_t>(capacity), 0) {}
+      name_id(static_cast<std::size_t>(capacity), 0),
+      tightened(static_cast<std::size_t>(capacity), 0) {}
 
 
 }  // namespace semsafe

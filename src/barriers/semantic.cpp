@@ -33,6 +33,7 @@ void SemanticRowBuilder::distance_row(const BarrierContext& ctx, const geometry:
   const BarrierParams& s = out.params();
   const double h = r.distance - margin;  // against the rule's own margin: what the diagnostics report
   const int row = out.push_dynamic(category, h, rule_name, detail);
+  if (row >= 0 && extra > 0.0) out.rows().tightened[static_cast<std::size_t>(row)] = 1;
   if (row < 0) return;
   Eigen::VectorXd& grad = out.grad();
   grad.setZero();
@@ -72,7 +73,7 @@ void SemanticRowBuilder::distance_row(const BarrierContext& ctx, const geometry:
 // the torque-level barrier as ḣ = v̇_allow − sign·ṡ_axis; at velocity level a falling bound is
 // taken at the end of the period (v_allow_rate is then the worst case over it).
 void SemanticRowBuilder::speed_rows(const BarrierContext& ctx, int arm_index, std::span<const WeightedPoint> pts, double v_allow,
-                                    const char* rule_name, double v_allow_rate, RowEmitter& out, double v_rule) noexcept {
+                                    const char* rule_name, double v_allow_rate, RowEmitter& out, double v_rule, bool tightened) noexcept {
   const BarrierParams& s = out.params();
   const bool torque = ctx.level() == FilterLevel::kTorque;
   const ArmContext& a = ctx.arms[static_cast<std::size_t>(arm_index)];
@@ -92,6 +93,7 @@ void SemanticRowBuilder::speed_rows(const BarrierContext& ctx, int arm_index, st
     const double h = v_allow - sign * vel[axis];
     const int row = out.push_semantic(v_rule - sign * vel[axis], rule_name, detail[k]);  // reported against the rule's bound
     if (row < 0) return;
+    if (tightened || v_allow < v_rule) rows.tightened[static_cast<std::size_t>(row)] = 1;
     grad.setZero();
     for (const WeightedPoint& wp : pts) add_point_gradient(a, wp.link, wp.p, e, wp.w, grad);  // grad·q̇ = sign·s_axis
     const ClassK& ck = s.class_k[static_cast<std::size_t>(BarrierCategory::kSemantic)];
@@ -132,58 +134,108 @@ bool SemanticRowBuilder::ur_limit_rows(const BarrierContext& ctx, const sem::Com
   for (int a = 0; a < narms; ++a) tcp_p[static_cast<std::size_t>(a)] = tcp_pose_[static_cast<std::size_t>(a)].translation();
   const std::span<const Vec3> tcps(tcp_p.data(), static_cast<std::size_t>(narms));
   const sem::ActiveLimits lim = sem::active_limits(scene.limits, out.params().reduced_mode, tcps);
-  // a stale scene moves the limits the share tight_.reduced of the way to the reduced set
+  // a stale scene moves the limits the share tight_.reduced of the way to the reduced set, and the
+  // share tight_.stale of the way to the stale policy's own limits
   const sem::ActiveLimits lim_r = tight_.reduced > 0.0 ? sem::active_limits(scene.limits, true, tcps) : lim;
+  const double eps = out.params().semantic_speed_robustness;
   // the rule's bound n (normal set, or the reduced one in force without the stale policy), the
-  // bound enforced (blended towards the reduced r and scaled) and its rate
+  // bound enforced (blended towards the stale target r and scaled) and its rate; `now`: the
+  // speed the arm has, `onset`: the one it had on the stale phase's first step — where a blend
+  // starts when there is no normal bound (so that the first stale step stays feasible)
   struct Bound {
     double rule = std::numeric_limits<double>::infinity(), allow = std::numeric_limits<double>::infinity(), rate = 0.0;
+    bool policy = false;  // the stale policy's own limit (no rule behind it)
   };
-  const auto bound = [&](double n, double r) {
+  // the TCP's schedule of a limit without a normal value (stale): from `start` (the onset speed) to
+  // the target at tight_.deceleration, or over ramp_s when that is longer — the share of the way
+  // done and its rate, for every quantity of the arm alike
+  const auto schedule = [&](double start, double target, double& share, double& share_rate) {
+    const double span = std::max(tight_.ramp_s, tight_.deceleration > 0.0 ? (start - target) / tight_.deceleration : 0.0);
+    share = span > 0.0 ? std::min(1.0, tight_.since_onset / span) : 1.0;
+    share_rate = share < 1.0 ? 1.0 / span : 0.0;
+  };
+  const auto bound = [&](double n, double r, double onset, double share_onset, double share_onset_rate) {
     Bound b;
     r = std::min(n, r);
     if (!std::isfinite(n) && !std::isfinite(r)) return b;
-    if (!std::isfinite(n)) {  // no normal bound to blend from: the reduced one at once
+    if (!std::isfinite(n) && tight_.stale > 0.0) {
+      // no normal bound to blend from: from the onset speed (inside the rows' robustness fraction)
+      // to r scaled, on the TCP's schedule; the policy's own limit has no rule behind it, so h is
+      // measured against the bound in force
+      const double to = r * tight_.final_scale, from = std::max(to, onset / (1.0 - eps) + 1e-3);
+      b.allow = from + share_onset * (to - from);
+      b.rate = share_onset_rate * (to - from);
+      b.rule = b.allow;
+      b.policy = true;
+      return b;
+    }
+    if (!std::isfinite(n)) {  // a reduced set in force, no stale scene: at once
       b.rule = r;
       b.allow = r * tight_.scale;
       b.rate = r * tight_.scale_rate;
       return b;
     }
-    const double v = n + tight_.reduced * (r - n), v_rate = tight_.reduced_rate * (r - n);
+    const double share = tight_.stale > 0.0 ? tight_.stale : tight_.reduced, share_rate = tight_.stale > 0.0 ? tight_.stale_rate : tight_.reduced_rate;
+    const double v = n + share * (r - n), v_rate = share_rate * (r - n);
     b.rule = n;
     b.allow = v * tight_.scale;
     b.rate = v_rate * tight_.scale + v * tight_.scale_rate;
     return b;
   };
+  const auto box_speed = [&](int a, std::span<const WeightedPoint> pts) {  // √3 · max |axis component|
+    const ArmContext& aw = ctx.arms[static_cast<std::size_t>(a)];
+    Vec3 v = Vec3::Zero();
+    for (const WeightedPoint& wp : pts) v += wp.w * point_velocity(*aw.model, *aw.data, wp.link, wp.p).head<3>();
+    return std::sqrt(3.0) * v.cwiseAbs().maxCoeff();
+  };
+  const double inv_sqrt3 = 1.0 / std::sqrt(3.0);
   bool any_reduced = false;
   for (int a = 0; a < narms; ++a) {
-    const sem::LimitSet& L = lim.arm[static_cast<std::size_t>(a)];
-    const sem::LimitSet& R = lim_r.arm[static_cast<std::size_t>(a)];
-    any_reduced = any_reduced || lim.reduced[static_cast<std::size_t>(a)] || tight_.reduced > 0.0;
-    const ArmContext& aw = ctx.arms[static_cast<std::size_t>(a)];
-    const double inv_sqrt3 = 1.0 / std::sqrt(3.0);
-    const Bound tcp = bound(L.tcp_speed_mps, R.tcp_speed_mps), elbow = bound(L.elbow_speed_mps, R.elbow_speed_mps),
-                mom = bound(L.momentum_kgmps, R.momentum_kgmps);
+    const auto ai = static_cast<std::size_t>(a);
+    const sem::LimitSet& L = lim.arm[ai];
+    sem::LimitSet R = lim_r.arm[ai];
+    if (tight_.stale > 0.0) R = sem::stricter(R, tight_.limits);
+    any_reduced = any_reduced || lim.reduced[ai] || tight_.reduced > 0.0 || tight_.stale > 0.0;
+    const ArmContext& aw = ctx.arms[ai];
+    // the points: the TCP (and the held object's vertex farthest from it), the elbow, the masses
+    const WeightedPoint tcp_pt{aw.tcp_link, tcp_p[ai], 1.0};
+    const WeightedPoint elbow_pt{2, aw.dof > 2 ? aw.data->p[2] : Vec3::Zero(), 1.0};
+    std::array<WeightedPoint, 16> mass_pts{};
+    int np = 0;
+    for (int j = 0; j < aw.dof && np < 15; ++j) mass_pts[static_cast<std::size_t>(np++)] = {j, aw.data->com[static_cast<std::size_t>(j)], aw.model->compiled(j).mass};
+    const int held = scene.held_object[ai];
+    const bool holds = held >= 0 && held < scene.num_objects();
+    if (holds && scene.objects()[static_cast<std::size_t>(held)].mass_kg > 0.0)
+      mass_pts[static_cast<std::size_t>(np++)] = {aw.tcp_link, tcp_p[ai], scene.objects()[static_cast<std::size_t>(held)].mass_kg};
+    WeightedPoint far_pt = tcp_pt;
+    if (holds && tight_.stale > 0.0) {
+      const geometry::ConvexPolytope& shape = scene.objects()[static_cast<std::size_t>(held)].shape;
+      double best = 0.0;
+      for (int v = 0; v < shape.num_vertices(); ++v)
+        if (shape.vertex(v).squaredNorm() > best) {
+          best = shape.vertex(v).squaredNorm();
+          far_pt.p = tcp_pose_[ai] * shape.vertex(v);
+        }
+    }
+    const std::span<const WeightedPoint> tcp_span(&tcp_pt, 1), elbow_span(&elbow_pt, 1), far_span(&far_pt, 1),
+        mass_span(mass_pts.data(), static_cast<std::size_t>(np));
+    std::array<double, 3>& onset = onset_speed_[ai];
+    if (tight_.onset) onset = {std::max(box_speed(a, tcp_span), box_speed(a, far_span)), aw.dof > 2 ? box_speed(a, elbow_span) : 0.0, box_speed(a, mass_span)};
+    double share = 1.0, share_rate = 0.0;
+    if (std::isfinite(R.tcp_speed_mps)) schedule(std::max(R.tcp_speed_mps * tight_.final_scale, onset[0] / (1.0 - eps) + 1e-3), R.tcp_speed_mps * tight_.final_scale, share, share_rate);
+    else if (tight_.ramp_s > 0.0) schedule(0.0, 0.0, share, share_rate);
+    const Bound tcp = bound(L.tcp_speed_mps, R.tcp_speed_mps, onset[0], share, share_rate),
+                elbow = bound(L.elbow_speed_mps, R.elbow_speed_mps, onset[1], share, share_rate),
+                mom = bound(L.momentum_kgmps, R.momentum_kgmps, onset[2], share, share_rate);
     if (std::isfinite(tcp.allow)) {
-      const WeightedPoint wp{aw.tcp_link, tcp_p[static_cast<std::size_t>(a)], 1.0};
-      speed_rows(ctx, a, std::span<const WeightedPoint>(&wp, 1), tcp.allow * inv_sqrt3, "tcp_speed_limit", tcp.rate * inv_sqrt3, out,
-                 tcp.rule * inv_sqrt3);
+      speed_rows(ctx, a, tcp_span, tcp.allow * inv_sqrt3, "tcp_speed_limit", tcp.rate * inv_sqrt3, out, tcp.rule * inv_sqrt3, tcp.policy);
+      if (far_pt.p != tcp_pt.p)
+        speed_rows(ctx, a, far_span, tcp.allow * inv_sqrt3, "held_speed_limit", tcp.rate * inv_sqrt3, out, tcp.rule * inv_sqrt3, tcp.policy);
     }
-    if (std::isfinite(elbow.allow) && aw.dof > 2) {
-      const WeightedPoint wp{2, aw.data->p[2], 1.0};
-      speed_rows(ctx, a, std::span<const WeightedPoint>(&wp, 1), elbow.allow * inv_sqrt3, "elbow_speed_limit", elbow.rate * inv_sqrt3, out,
-                 elbow.rule * inv_sqrt3);
-    }
-    if (std::isfinite(mom.allow)) {
-      std::array<WeightedPoint, 16> pts{};
-      int np = 0;
-      for (int j = 0; j < aw.dof && np < 15; ++j) pts[static_cast<std::size_t>(np++)] = {j, aw.data->com[static_cast<std::size_t>(j)], aw.model->compiled(j).mass};
-      const int held = scene.held_object[static_cast<std::size_t>(a)];
-      if (held >= 0 && held < scene.num_objects() && scene.objects()[static_cast<std::size_t>(held)].mass_kg > 0.0)
-        pts[static_cast<std::size_t>(np++)] = {aw.tcp_link, tcp_p[static_cast<std::size_t>(a)], scene.objects()[static_cast<std::size_t>(held)].mass_kg};
-      speed_rows(ctx, a, std::span<const WeightedPoint>(pts.data(), static_cast<std::size_t>(np)), mom.allow * inv_sqrt3, "momentum_limit",
-                 mom.rate * inv_sqrt3, out, mom.rule * inv_sqrt3);
-    }
+    if (std::isfinite(elbow.allow) && aw.dof > 2)
+      speed_rows(ctx, a, elbow_span, elbow.allow * inv_sqrt3, "elbow_speed_limit", elbow.rate * inv_sqrt3, out, elbow.rule * inv_sqrt3, elbow.policy);
+    if (std::isfinite(mom.allow))
+      speed_rows(ctx, a, mass_span, mom.allow * inv_sqrt3, "momentum_limit", mom.rate * inv_sqrt3, out, mom.rule * inv_sqrt3, mom.policy);
   }
   return any_reduced;
 }
@@ -231,13 +283,27 @@ void SemanticRowBuilder::held_table_rows(const BarrierContext& ctx, const sem::C
 }
 
 bool SemanticRowBuilder::build(const BarrierContext& ctx, const sem::CompiledScene& scene, double stale_fraction, double stale_rate,
-                               const sem::StalePolicy& policy, RowEmitter& out, double scene_age_s) noexcept {
+                               const sem::StalePolicy& policy, RowEmitter& out, double scene_age_s, long stale_steps) noexcept {
   scene_age_ = std::isfinite(scene_age_s) ? std::clamp(scene_age_s, 0.0, kMaxExtrapolation) : 0.0;
   const double f = std::isfinite(stale_fraction) ? std::clamp(stale_fraction, 0.0, 1.0) : 1.0;
   const double fr = f < 1.0 && std::isfinite(stale_rate) ? std::max(0.0, stale_rate) : 0.0;
   tight_ = Tightening{};
-  tight_.margin = policy.extra_margin_m * f;
-  tight_.margin_rate = policy.extra_margin_m * fr;
+  // the extra margin, and the growth by what an unseen object may have moved since the capture
+  // (age × object speed, capped; an age that is not finite — no scene — counts as the cap)
+  const double vo = std::max(0.0, policy.object_speed_mps), cap = std::max(0.0, policy.margin_growth_max_m);
+  const double age = scene_age_s >= 0.0 ? scene_age_s : 0.0;  // NaN and negative: 0
+  const double growth = std::min(cap, vo * age);
+  const double growth_rate = vo * age < cap ? vo : 0.0;
+  tight_.margin = (policy.extra_margin_m + growth) * f;
+  tight_.margin_rate = (policy.extra_margin_m + growth) * fr + (f > 0.0 ? growth_rate * f : 0.0);
+  tight_.stale = f;
+  tight_.stale_rate = fr;
+  tight_.limits = policy.limits;
+  tight_.onset = stale_steps == 1 && f > 0.0;
+  tight_.since_onset = stale_steps > 0 ? static_cast<double>(stale_steps - 1) * ctx.period_s : 0.0;
+  tight_.final_scale = policy.speed_scale;
+  tight_.ramp_s = policy.ramp_s;
+  tight_.deceleration = policy.deceleration_mps2;
   tight_.scale = 1.0 - (1.0 - policy.speed_scale) * f;
   tight_.scale_rate = -(1.0 - policy.speed_scale) * fr;
   if (policy.force_reduced_limits) {

@@ -116,6 +116,7 @@ struct CellFilter::Impl {
   std::string empty_name;
   semantics::SceneBuffer* scene_buffer = nullptr;
   semantics::StalePolicy stale_policy;
+  const semantics::CompiledScene no_scene;  // what a scene that was never published offers (capacity 0)
   long stale_steps = 0;  // consecutive steps on a stale scene (the stale policy's ramp)
   std::chrono::steady_clock::time_point step_t0;  // entry of the step in progress (its budget)
   int qp_work_used = 0;                           // active-set changes this step

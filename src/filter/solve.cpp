@@ -102,7 +102,9 @@ qp::Status CellFilter::Impl::solve_hard(int m) noexcept {
 // position and velocity limits, task-force bounds, manipulability) are never soft: softened, a
 // conflict that lasts lets the slack grow step after step (src/filter/README.md); if they cannot
 // be met with the others soft, the braking fallback runs. The geometric rows (C_self, C_env) are
-// relaxed only when relaxing the semantic ones is not enough: the first retry softens the C_sem
+// relaxed only when relaxing the semantic ones is not enough. Before any rule, the rows that
+// enforce a conservative tightening beyond their rule (a stale scene's extra margin, its speed
+// limits: RowSet::tightened) are softened alone. Then the retry softens the C_sem
 // rows alone (when one of them is in conflict), so that a semantic rule that tightens at once (a
 // scene gone stale adds its extra margin) is what gives, never the arm's clearance to itself,
 // the other arm or the table — with every soft row weighted alike, the slack of such a conflict
@@ -123,10 +125,15 @@ qp::Status CellFilter::Impl::solve_soft(int m) noexcept {
   };
   const auto semantic = [&](int r) { return category(r) == BarrierCategory::kSemantic; };
   const auto softenable = [&](int r) { return category(r) != BarrierCategory::kLimit; };
+  const auto tightened = [&](int r) { return rows.tightened[static_cast<std::size_t>(r)] != 0; };
   qp::Status st = qp::Status::kInfeasible;
-  bool semantic_near = false;
-  for (int r = 0; r < m && !semantic_near; ++r) semantic_near = semantic(r) && near(r);
-  if (semantic_near) st = attempt(semantic);
+  bool tightened_near = false, semantic_near = false;
+  for (int r = 0; r < m; ++r) {
+    tightened_near = tightened_near || (tightened(r) && near(r));
+    semantic_near = semantic_near || (semantic(r) && near(r));
+  }
+  if (tightened_near) st = attempt(tightened);  // a stale scene's tightening gives first, every rule kept
+  if (st == qp::Status::kInfeasible && semantic_near) st = attempt(semantic);
   if (st == qp::Status::kInfeasible) st = attempt([&](int r) { return softenable(r) && near(r); });
   if (st == qp::Status::kInfeasible) st = attempt(softenable);  // the conflict involves far rows too: all rows soft
   if (st == qp::Status::kSolved) {

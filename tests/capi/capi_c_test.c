@@ -1089,6 +1089,29 @@ static void test_scene_closed_loop(const semsafe_cell_t* cell) {
       CHECK_STATUS(semsafe_filter_get_diagnostics(f, &dg), SEMSAFE_OK);
       CHECK(dg.scene_stale == 1); /* stamped 50 s on the other clock: far from now */
     }
+    /* the stale policy's appended fields: defaults, range checks, an older caller's layout */
+    {
+      semsafe_stale_policy_t p;
+      semsafe_stale_policy_default(&p);
+      CHECK(p.struct_size == sizeof p && p.tcp_speed_max_mps == 0.25 && p.elbow_speed_max_mps == 0.25 && p.momentum_max_kgmps == 10.0);
+      CHECK(p.deceleration_mps2 == 0.5 && p.object_speed_mps == 0.1 && p.margin_growth_max_m == 0.2);
+      p.tcp_speed_max_mps = NAN;
+      CHECK_STATUS(semsafe_filter_attach_scene(f, s, &p), SEMSAFE_ERR_NOT_FINITE);
+      semsafe_stale_policy_default(&p);
+      p.object_speed_mps = -0.1;
+      CHECK_STATUS(semsafe_filter_attach_scene(f, s, &p), SEMSAFE_ERR_INVALID_ARGUMENT);
+      CHECK(strstr(semsafe_filter_last_error(f), "object_speed_mps") != NULL);
+      semsafe_stale_policy_default(&p);
+      p.momentum_max_kgmps = 0.0;
+      CHECK_STATUS(semsafe_filter_attach_scene(f, s, &p), SEMSAFE_ERR_INVALID_ARGUMENT);
+      semsafe_stale_policy_default(&p);
+      p.tcp_speed_max_mps = INFINITY; /* none */
+      CHECK_STATUS(semsafe_filter_attach_scene(f, s, &p), SEMSAFE_OK);
+      p.struct_size = (uint32_t)offsetof(semsafe_stale_policy_t, elbow_speed_max_mps); /* cuts the appended block */
+      CHECK_STATUS(semsafe_filter_attach_scene(f, s, &p), SEMSAFE_ERR_INVALID_ARGUMENT);
+      p.struct_size = (uint32_t)offsetof(semsafe_stale_policy_t, tcp_speed_max_mps); /* the first layout: defaults for the rest */
+      CHECK_STATUS(semsafe_filter_attach_scene(f, s, &p), SEMSAFE_OK);
+    }
     semsafe_filter_destroy(f);
   }
   semsafe_scene_destroy(s);

@@ -1675,6 +1675,8 @@ TEST(SemanticRows, StaleSceneWidensMarginsGraduallyAndIsReported) {
   StalePolicy policy;
   policy.extra_margin_m = 0.05;
   policy.ramp_s = 0.5;
+  policy.limits = {kNoLimit, kNoLimit, kNoLimit};  // the margins alone here (the limits: below)
+  policy.object_speed_mps = 0.0;
   b.attach_scene(&stale, policy);
   StalePolicy at_once = policy;
   at_once.ramp_s = 0.0;
@@ -1705,6 +1707,106 @@ TEST(SemanticRows, StaleSceneWidensMarginsGraduallyAndIsReported) {
   compare(c, 0.05, 0.0);                              // ramp 0: the whole margin at once
   for (int k = 1; k < 250; ++k) ASSERT_EQ(b.step(q, qd, nom, cmd), StepStatus::kOk);
   compare(b, 0.05, 0.0);  // 250 steps × 2 ms = the 0.5 s ramp: the whole margin, no rate
+  // the margins grow with the age: + object_speed × age (its rate: the speed) up to the cap; the
+  // age read on the scene's own clock, exact
+  double now = 100.0;
+  SceneBuffer aged(SceneCapacity{}, 0.5);
+  aged.set_clock([](void* t) { return *static_cast<double*>(t); }, &now);
+  aged.publish(scene, merged, 99.0);  // one second old
+  StalePolicy grows = at_once;
+  grows.object_speed_mps = 0.1;
+  grows.margin_growth_max_m = 0.2;
+  CellFilter g(cell(), FilterLevel::kVelocity, fs);
+  g.attach_scene(&aged, grows);
+  ASSERT_EQ(g.step(q, qd, nom, cmd), StepStatus::kOk);
+  compare(g, 0.05 + 0.1 * 1.0, 0.1);
+  now = 104.0;  // five seconds old: 0.5 m of growth, capped at 0.2, no longer growing
+  ASSERT_EQ(g.step(q, qd, nom, cmd), StepStatus::kOk);
+  compare(g, 0.05 + 0.2, 0.0);
+  // a policy out of range is refused when attached
+  for (auto bad : {+[](StalePolicy& p) { p.object_speed_mps = -1.0; }, +[](StalePolicy& p) { p.margin_growth_max_m = kNoLimit; },
+                   +[](StalePolicy& p) { p.limits.tcp_speed_mps = 0.0; }, +[](StalePolicy& p) { p.limits.momentum_kgmps = std::nan(""); },
+                   +[](StalePolicy& p) { p.speed_scale = 0.0; }, +[](StalePolicy& p) { p.ramp_s = -1.0; }}) {
+    StalePolicy p;
+    bad(p);
+    EXPECT_THROW(g.attach_scene(&aged, p), Error);
+  }
+}
+
+// Stale that slows: with the scene stale — never published, or published without a single speed
+// rule or limit and then not refreshed — the stale policy's limits (UR's recovery-mode 0.25 m/s at
+// the TCP and the elbow, × speed_scale 0.5) hold the arm, measured on the plant's state (the TCP and
+// elbow speeds from the plant's q̇); the same task without the policy runs faster. Going stale
+// mid-motion, the limit phases in from the speed the arm had: no step is infeasible.
+TEST(SemanticRows, AStaleOrMissingSceneSlowsTheArms) {
+  using namespace semsafe;
+  using namespace semsafe::semantics;
+  const Scene scene = load_scene_file(semsafe::testing::model_path("scenes/table4_electronics.json"), SceneLimits::for_cell(cell()));
+  const MergedRules none;  // no rule, no limit
+  for (FilterLevel level : {FilterLevel::kVelocity, FilterLevel::kTorque}) {
+    for (int mode = 0; mode < 3; ++mode) {  // 0: no stale policy (limits off), 1: never published, 2: stale after 1 s
+      SCOPED_TRACE(::testing::Message() << (level == FilterLevel::kTorque ? "torque" : "velocity") << " mode " << mode);
+      FilterSettings s;
+      CellFilter f(cell(), level, s, semsafe::testing::cell_environment());
+      semsafe::testing::Plant plant(cell(), level, s.period_s);
+      double now = 10.0;
+      SceneBuffer buffer(SceneCapacity{}, 0.5);
+      buffer.set_clock([](void* t) { return *static_cast<double*>(t); }, &now);
+      StalePolicy policy;
+      if (mode == 0) policy.limits = {kNoLimit, kNoLimit, kNoLimit};
+      if (mode != 1) buffer.publish(scene, none);  // stamped now = 10 s: stale from 10.5 s on
+      if (mode == 0) buffer.set_max_age_s(1e9);
+      f.attach_scene(&buffer, policy);
+      plant.q = home(f);
+      plant.qd = Eigen::VectorXd::Zero(f.dof());
+      Nominal nom;
+      nom.targets.resize(2);
+      const Model& m = cell().robots[0].model;
+      Data d(m);
+      forward_kinematics(m, d, plant.q.head(6));
+      const int tcp = m.require_frame("tcp");
+      const Iso3 T0 = d.frame[static_cast<std::size_t>(tcp)];
+      Eigen::VectorXd cmd(f.dof());
+      double v_late = 0.0, elbow_late = 0.0, v_all = 0.0;
+      int slack = 0, stale_steps = 0;
+      for (int k = 0; k < 1500; ++k, now += s.period_s) {
+        const double side = (k / 200) % 2 ? 0.3 : -0.3;  // 60 cm swings
+        nom.targets[0] = {true, T0.translation() + Vec3(side, 0.0, 0.0), T0.linear(), Vec3::Zero(), Vec3::Zero()};
+        ASSERT_EQ(f.step(plant.q, plant.qd, nom, cmd), StepStatus::kOk) << k;
+        slack += f.diagnostics().outcome == FilterOutcome::kSlack;
+        stale_steps += f.diagnostics().scene_stale;
+        plant.step(cmd);
+        forward_kinematics(m, d, plant.q.head(6));
+        forward_velocity(m, d, plant.qd.head(6));
+        const double v = point_velocity(m, d, m.frames()[static_cast<std::size_t>(tcp)].link, d.frame[static_cast<std::size_t>(tcp)].translation()).head<3>().norm();
+        const double ve = point_velocity(m, d, 2, d.p[2]).head<3>().norm();
+        v_all = std::max(v_all, v);
+        // after the ramp; mode 2: after the max age (250 steps) and the limits' descent from the
+        // speed at the onset at 0.5 m/s² (from ≤ 0.8 m/s: 1.35 s)
+        const int settled = mode == 1 ? 300 : 250 + 700;
+        if (k > settled) {
+          v_late = std::max(v_late, v);
+          elbow_late = std::max(elbow_late, ve);
+        }
+      }
+      std::printf("[%s, %s] TCP speed max %.3f m/s, after the ramp %.3f m/s, elbow %.3f m/s; %d stale steps, %d slack\n",
+                  level == FilterLevel::kTorque ? "torque" : "velocity", mode == 0 ? "no stale limits" : mode == 1 ? "never published" : "stale after 0.5 s",
+                  v_all, v_late, elbow_late, stale_steps, slack);
+      EXPECT_EQ(slack, 0);
+      if (mode == 0) {
+        EXPECT_EQ(stale_steps, 0);
+        EXPECT_GT(v_late, 0.2);  // the task asks for more than the stale limit
+        continue;
+      }
+      EXPECT_EQ(stale_steps, mode == 1 ? 1500 : 1500 - 250);
+      // √3-box rows: the speed per axis ≤ 0.125/√3, so the norm ≤ 0.125
+      EXPECT_LE(v_late, 0.25 * 0.5 + 1e-3);
+      EXPECT_LE(elbow_late, 0.25 * 0.5 + 1e-3);
+      if (mode == 2) {
+        EXPECT_GT(v_all, 0.2);  // it was fast when the scene went stale
+      }
+    }
+  }
 }
 
 }  // namespace

@@ -482,9 +482,12 @@ class Filter(_Handle):
             self._error(st)
         return g
 
-    def attach_scene(self, scene, extra_margin_m=None, speed_scale=None, force_reduced_limits=None):
+    def attach_scene(self, scene, extra_margin_m=None, speed_scale=None, force_reduced_limits=None, **policy):
         """Feeds the C_sem rows from `scene` (a Scene of this cell; None detaches). While the scene is
-        stale the policy applies: extra margin, scaled speeds, reduced limits."""
+        stale (or was never published) the policy applies: extra margin growing with the scene's age,
+        scaled speeds, reduced limits, and the policy's own speed and momentum limits. Further keywords
+        set the other fields of semsafe_stale_policy_t (tcp_speed_max_mps, elbow_speed_max_mps,
+        momentum_max_kgmps, deceleration_mps2, object_speed_mps, margin_growth_max_m)."""
         pol = _capi.StalePolicy()
         _lib.semsafe_stale_policy_default(ctypes.byref(pol))
         if extra_margin_m is not None:
@@ -493,6 +496,11 @@ class Filter(_Handle):
             pol.speed_scale = speed_scale
         if force_reduced_limits is not None:
             pol.force_reduced_limits = 1 if force_reduced_limits else 0
+        known = {f[0] for f in _capi.StalePolicy._fields_} - {"struct_size", "extra_margin_m", "speed_scale", "force_reduced_limits"}
+        for k, v in policy.items():
+            if k not in known:
+                raise TypeError(f"attach_scene: unknown stale policy field '{k}' (known: {', '.join(sorted(known))})")
+            setattr(pol, k, float(v))
         st = _lib.semsafe_filter_attach_scene(self.handle, scene.handle if scene is not None else None, ctypes.byref(pol))
         if st != _capi.OK:
             self._error(st)

@@ -160,7 +160,9 @@ class SceneDesc(Structure):
 
 class StalePolicy(Structure):
     _fields_ = [("struct_size", c_uint32), ("extra_margin_m", c_double), ("speed_scale", c_double),
-                ("force_reduced_limits", c_int32)]
+                ("force_reduced_limits", c_int32), ("tcp_speed_max_mps", c_double), ("elbow_speed_max_mps", c_double),
+                ("momentum_max_kgmps", c_double), ("deceleration_mps2", c_double), ("object_speed_mps", c_double),
+                ("margin_growth_max_m", c_double)]
 
 
 class SimSettings(Structure):

@@ -41,6 +41,7 @@ def test_struct_layouts_match_the_header():
         assert x.struct_size == ctypes.sizeof(T), T.__name__
     assert ctypes.sizeof(_capi.TaskTarget) == 8 + 8 * (3 + 9 + 4 + 3 + 3)
     assert ctypes.sizeof(_capi.Diagnostics) == 192
+    assert ctypes.sizeof(_capi.StalePolicy) == 8 * 10
     for T, fn in [(_capi.SceneSettings, "semsafe_scene_settings_default"), (_capi.SceneDesc, "semsafe_scene_desc_default"),
                   (_capi.StalePolicy, "semsafe_stale_policy_default"), (_capi.SafetyLimits, "semsafe_safety_limits_default")]:
         x = T()

@@ -179,8 +179,13 @@ class SemanticRowBuilder {
   // Returns whether some arm ran under its reduced limit set.
   // `scene_age_s`: how long ago the scene was captured; a free object with a velocity is placed
   // where it is now (pose + v · age, the age clamped to [0, kMaxExtrapolation]).
+  // While stale the policy's limits apply too, phased in from the speeds of the stale phase's first
+  // step (`stale_steps`: how many consecutive stale steps, this one included) when no normal limit
+  // is there to blend from; margins grow
+  // with the age (StalePolicy::object_speed_mps). A filter whose scene was never published builds
+  // from an empty CompiledScene, stale.
   bool build(const BarrierContext& ctx, const semantics::CompiledScene& scene, double stale_fraction, double stale_rate,
-             const semantics::StalePolicy& policy, RowEmitter& out, double scene_age_s = 0.0) noexcept;
+             const semantics::StalePolicy& policy, RowEmitter& out, double scene_age_s = 0.0, long stale_steps = 0) noexcept;
   static constexpr double kMaxExtrapolation = 0.5;  // [s]
 
  private:
@@ -194,8 +199,17 @@ class SemanticRowBuilder {
     double margin = 0.0, margin_rate = 0.0;  // [m], [m/s]
     double scale = 1.0, scale_rate = 0.0;    // speed bounds × scale; [1/s]
     double reduced = 0.0, reduced_rate = 0.0;  // the share of the way from the normal to the reduced limits
+    double stale = 0.0, stale_rate = 0.0;      // the same share towards the policy's limits
+    semantics::LimitSet limits;                // the policy's limits (∞: none)
+    bool onset = false;                        // the stale phase's first step: capture the speeds
+    double since_onset = 0.0;                  // [s] of control time since it
+    double final_scale = 1.0, ramp_s = 0.0, deceleration = 0.0;  // the policy's
   };
   Tightening tight_;
+  // Per arm, the TCP, elbow and momentum "box" speeds (√3 · the largest axis component, what the
+  // per-axis rows bound) at the stale phase's first step: where a limit without a normal value to
+  // blend from starts its ramp.
+  std::array<std::array<double, 3>, semantics::kMaxArms> onset_speed_{};
   double scene_age_ = 0.0;  // [s], clamped
   // One distance row: r's side b is a material point of `arm`'s `link` (radius_b off its witness);
   // side a is fixed in the world, or — region_arm ≥ 0 — moves with that arm's TCP link (a rule's
@@ -222,7 +236,7 @@ class SemanticRowBuilder {
   // v_allow: the bound the rows enforce (tightened); v_rule: the rule's own bound, which the rows'
   // h (diagnostics) are measured against.
   void speed_rows(const BarrierContext& ctx, int arm, std::span<const WeightedPoint> pts, double v_allow, const char* rule_name,
-                  double v_allow_rate, RowEmitter& out, double v_rule) noexcept;
+                  double v_allow_rate, RowEmitter& out, double v_rule, bool tightened = false) noexcept;
   bool ur_limit_rows(const BarrierContext& ctx, const semantics::CompiledScene& scene, RowEmitter& out) noexcept;
   void held_table_rows(const BarrierContext& ctx, const semantics::CompiledScene& scene, RowEmitter& out) noexcept;
   void region_rows(const BarrierContext& ctx, const semantics::CompiledRule& rule, const semantics::CompiledObject* obj, bool held_subject,

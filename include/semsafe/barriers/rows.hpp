@@ -45,6 +45,9 @@ struct RowSet {
   Eigen::VectorXd h;                     // barrier value of the row [m, rad or rad/s]
   std::vector<BarrierCategory> category;
   std::vector<std::uint32_t> name_id;    // index into the filter's row-name table
+  // 1: the row enforces a conservative tightening beyond its rule (a stale scene's extra margin or
+  // speed limit): the first thing a conflict relaxes, before any rule itself
+  std::vector<std::uint8_t> tightened;
 
   int capacity() const noexcept { return static_cast<int>(b.size()); }
   void clear() noexcept { size = 0; }
@@ -62,6 +65,7 @@ struct RowSet {
     h[r] = h_value;
     category[static_cast<std::size_t>(r)] = c;
     name_id[static_cast<std::size_t>(r)] = name;
+    tightened[static_cast<std::size_t>(r)] = 0;
     return r;
   }
 };

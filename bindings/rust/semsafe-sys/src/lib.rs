@@ -332,6 +332,12 @@ pub struct semsafe_stale_policy_t {
     pub extra_margin_m: c_double,
     pub speed_scale: c_double,
     pub force_reduced_limits: i32,
+    pub tcp_speed_max_mps: c_double,
+    pub elbow_speed_max_mps: c_double,
+    pub momentum_max_kgmps: c_double,
+    pub deceleration_mps2: c_double,
+    pub object_speed_mps: c_double,
+    pub margin_growth_max_m: c_double,
 }
 
 #[repr(C)]
@@ -458,6 +464,7 @@ mod tests {
             assert_eq!(p.assume_init().struct_size as usize, size_of::<semsafe_stale_policy_t>());
         }
         assert_eq!(size_of::<semsafe_diagnostics_t>(), 192);
+        assert_eq!(size_of::<semsafe_stale_policy_t>(), 8 * 10);
         assert_eq!(size_of::<semsafe_scene_object_t>(), 8 * 24);
         assert_eq!(size_of::<semsafe_rule_t>(), 56);
         assert_eq!(size_of::<semsafe_task_target_t>(), 8 + 8 * 22);
