@@ -695,7 +695,7 @@ typedef struct semsafe_stale_policy_t {
   double deceleration_mps2;      /* ≥ 0, finite (default 0.5; 0: over the ramp alone) */
   /* while stale every keep_out / not_above margin also grows by object_speed_mps × the scene's age,
    * up to margin_growth_max_m: what an object nobody sees may have moved since the capture */
-  double object_speed_mps;       /* ≥ 0, finite (default 0.1) */
+  double object_speed_mps;       /* ≥ 0, finite (default 0: off; the arm must be able to retreat faster) */
   double margin_growth_max_m;    /* ≥ 0, finite (default 0.2) */
 } semsafe_stale_policy_t;
 /* Fills defaults. NULL is ignored. [rt] */

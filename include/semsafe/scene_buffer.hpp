@@ -93,7 +93,10 @@ struct StalePolicy {
   double deceleration_mps2 = 0.5;
   // While stale, every keep_out / not_above margin grows by object_speed_mps × the scene's age
   // (capped at margin_growth_max_m): what an object no one sees may have moved since the capture.
-  double object_speed_mps = 0.1;
+  // Off by default (0): with the recovery-mode limits above, growth as slow as 0.02 m/s outran
+  // what the arms could retreat in the soak's stale_scene family (the conflict ended with
+  // keep_upright relaxed); declare it with limits that let the arm retreat faster than it grows.
+  double object_speed_mps = 0.0;
   double margin_growth_max_m = 0.2;
 };
 

@@ -1094,7 +1094,7 @@ static void test_scene_closed_loop(const semsafe_cell_t* cell) {
       semsafe_stale_policy_t p;
       semsafe_stale_policy_default(&p);
       CHECK(p.struct_size == sizeof p && p.tcp_speed_max_mps == 0.25 && p.elbow_speed_max_mps == 0.25 && p.momentum_max_kgmps == 10.0);
-      CHECK(p.deceleration_mps2 == 0.5 && p.object_speed_mps == 0.1 && p.margin_growth_max_m == 0.2);
+      CHECK(p.deceleration_mps2 == 0.5 && p.object_speed_mps == 0.0 && p.margin_growth_max_m == 0.2);
       p.tcp_speed_max_mps = NAN;
       CHECK_STATUS(semsafe_filter_attach_scene(f, s, &p), SEMSAFE_ERR_NOT_FINITE);
       semsafe_stale_policy_default(&p);
