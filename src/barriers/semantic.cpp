@@ -139,18 +139,20 @@ bool SemanticRowBuilder::ur_limit_rows(const BarrierContext& ctx, const sem::Com
   const sem::ActiveLimits lim_r = tight_.reduced > 0.0 ? sem::active_limits(scene.limits, true, tcps) : lim;
   const double eps = out.params().semantic_speed_robustness;
   // the rule's bound n (normal set, or the reduced one in force without the stale policy), the
-  // bound enforced (blended towards the stale target r and scaled) and its rate; `now`: the
-  // speed the arm has, `onset`: the one it had on the stale phase's first step — where a blend
-  // starts when there is no normal bound (so that the first stale step stays feasible)
+  // bound enforced (blended towards the stale target r and scaled) and its rate; `onset`: the
+  // speed the arm had on the stale phase's first step — where a blend starts when there is no
+  // normal bound (inside the rows' robustness fraction, so that the first stale step is feasible)
   struct Bound {
     double rule = std::numeric_limits<double>::infinity(), allow = std::numeric_limits<double>::infinity(), rate = 0.0;
     bool policy = false;  // the stale policy's own limit (no rule behind it)
   };
   // the TCP's schedule of a limit without a normal value (stale): from `start` (the onset speed) to
-  // the target at tight_.deceleration, or over ramp_s when that is longer — the share of the way
+  // the target at the policy's deceleration, or over ramp_s when that is longer — the share of the way
   // done and its rate, for every quantity of the arm alike
+  const sem::StalePolicy& pol = *policy_;
+  const auto onset_start = [&](double onset, double to) { return std::max(to, onset / (1.0 - eps) + 1e-3); };
   const auto schedule = [&](double start, double target, double& share, double& share_rate) {
-    const double span = std::max(tight_.ramp_s, tight_.deceleration > 0.0 ? (start - target) / tight_.deceleration : 0.0);
+    const double span = std::max(pol.ramp_s, pol.deceleration_mps2 > 0.0 ? (start - target) / pol.deceleration_mps2 : 0.0);
     share = span > 0.0 ? std::min(1.0, tight_.since_onset / span) : 1.0;
     share_rate = share < 1.0 ? 1.0 / span : 0.0;
   };
@@ -159,10 +161,9 @@ bool SemanticRowBuilder::ur_limit_rows(const BarrierContext& ctx, const sem::Com
     r = std::min(n, r);
     if (!std::isfinite(n) && !std::isfinite(r)) return b;
     if (!std::isfinite(n) && tight_.stale > 0.0) {
-      // no normal bound to blend from: from the onset speed (inside the rows' robustness fraction)
-      // to r scaled, on the TCP's schedule; the policy's own limit has no rule behind it, so h is
-      // measured against the bound in force
-      const double to = r * tight_.final_scale, from = std::max(to, onset / (1.0 - eps) + 1e-3);
+      // no normal bound to blend from: from the onset speed to r scaled, on the TCP's schedule;
+      // the policy's own limit has no rule behind it, so h is measured against the bound in force
+      const double to = r * pol.speed_scale, from = onset_start(onset, to);
       b.allow = from + share_onset * (to - from);
       b.rate = share_onset_rate * (to - from);
       b.rule = b.allow;
@@ -194,7 +195,7 @@ bool SemanticRowBuilder::ur_limit_rows(const BarrierContext& ctx, const sem::Com
     const auto ai = static_cast<std::size_t>(a);
     const sem::LimitSet& L = lim.arm[ai];
     sem::LimitSet R = lim_r.arm[ai];
-    if (tight_.stale > 0.0) R = sem::stricter(R, tight_.limits);
+    if (tight_.stale > 0.0) R = sem::stricter(R, pol.limits);
     any_reduced = any_reduced || lim.reduced[ai] || tight_.reduced > 0.0 || tight_.stale > 0.0;
     const ArmContext& aw = ctx.arms[ai];
     // the points: the TCP (and the held object's vertex farthest from it), the elbow, the masses
@@ -222,8 +223,9 @@ bool SemanticRowBuilder::ur_limit_rows(const BarrierContext& ctx, const sem::Com
     std::array<double, 3>& onset = onset_speed_[ai];
     if (tight_.onset) onset = {std::max(box_speed(a, tcp_span), box_speed(a, far_span)), aw.dof > 2 ? box_speed(a, elbow_span) : 0.0, box_speed(a, mass_span)};
     double share = 1.0, share_rate = 0.0;
-    if (std::isfinite(R.tcp_speed_mps)) schedule(std::max(R.tcp_speed_mps * tight_.final_scale, onset[0] / (1.0 - eps) + 1e-3), R.tcp_speed_mps * tight_.final_scale, share, share_rate);
-    else if (tight_.ramp_s > 0.0) schedule(0.0, 0.0, share, share_rate);
+    const double tcp_to = R.tcp_speed_mps * pol.speed_scale;
+    if (std::isfinite(tcp_to)) schedule(onset_start(onset[0], tcp_to), tcp_to, share, share_rate);
+    else if (pol.ramp_s > 0.0) schedule(0.0, 0.0, share, share_rate);
     const Bound tcp = bound(L.tcp_speed_mps, R.tcp_speed_mps, onset[0], share, share_rate),
                 elbow = bound(L.elbow_speed_mps, R.elbow_speed_mps, onset[1], share, share_rate),
                 mom = bound(L.momentum_kgmps, R.momentum_kgmps, onset[2], share, share_rate);
@@ -295,15 +297,12 @@ bool SemanticRowBuilder::build(const BarrierContext& ctx, const sem::CompiledSce
   const double growth = std::min(cap, vo * age);
   const double growth_rate = vo * age < cap ? vo : 0.0;
   tight_.margin = (policy.extra_margin_m + growth) * f;
-  tight_.margin_rate = (policy.extra_margin_m + growth) * fr + (f > 0.0 ? growth_rate * f : 0.0);
+  tight_.margin_rate = (policy.extra_margin_m + growth) * fr + growth_rate * f;
   tight_.stale = f;
   tight_.stale_rate = fr;
-  tight_.limits = policy.limits;
   tight_.onset = stale_steps == 1 && f > 0.0;
   tight_.since_onset = stale_steps > 0 ? static_cast<double>(stale_steps - 1) * ctx.period_s : 0.0;
-  tight_.final_scale = policy.speed_scale;
-  tight_.ramp_s = policy.ramp_s;
-  tight_.deceleration = policy.deceleration_mps2;
+  policy_ = &policy;
   tight_.scale = 1.0 - (1.0 - policy.speed_scale) * f;
   tight_.scale_rate = -(1.0 - policy.speed_scale) * fr;
   if (policy.force_reduced_limits) {

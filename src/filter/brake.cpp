@@ -107,10 +107,14 @@ void CellFilter::Impl::brake(const double* q, const double* qd, Eigen::Ref<Eigen
   last_out = cmd;
 }
 
-StepStatus CellFilter::Impl::reject(const double* q, const double* qd, Eigen::Ref<Eigen::VectorXd> cmd) noexcept {
-  if (cmd.size() == n) brake(q, qd, cmd);
+void CellFilter::Impl::count_rejection() noexcept {
   ++diag.consecutive_rejections;
   if (s.protective_stop_after > 0 && diag.consecutive_rejections >= s.protective_stop_after) diag.protective_stop = true;
+}
+
+StepStatus CellFilter::Impl::reject(const double* q, const double* qd, Eigen::Ref<Eigen::VectorXd> cmd) noexcept {
+  if (cmd.size() == n) brake(q, qd, cmd);
+  count_rejection();
   diag.braking = true;
   diag.status = StepStatus::kInvalidInput;
   diag.outcome = FilterOutcome::kFallback;
@@ -132,8 +136,7 @@ void CellFilter::Impl::braked(const Eigen::VectorXd& q, const Eigen::VectorXd& q
   have_brake_q = true;
   last_out = cmd;
   if (!diag.protective_stop) {
-    ++diag.consecutive_rejections;
-    if (s.protective_stop_after > 0 && diag.consecutive_rejections >= s.protective_stop_after) diag.protective_stop = true;
+    count_rejection();
     diag.status = StepStatus::kInvalidInput;
   } else {
     diag.status = check.ok() ? StepStatus::kProtectiveStop : StepStatus::kInvalidInput;

@@ -50,6 +50,7 @@ struct CellFilter::Impl {
   // brake.cpp: a rejected (or stopped) step — the braking command from the usable part of the
   // state (q, qd: n values each, or nullptr), the rejection counted (the latch at its threshold)
   StepStatus reject(const double* q, const double* qd, Eigen::Ref<Eigen::VectorXd> cmd) noexcept;
+  void count_rejection() noexcept;  // the consecutive count, and the latch at its threshold
   void brake(const double* q, const double* qd, Eigen::Ref<Eigen::VectorXd> cmd) noexcept;
   void predict(double dt) noexcept;  // torque level: the braking state one period ahead by the model
   void accepted(const Eigen::VectorXd& q, const Eigen::VectorXd& qd, const Eigen::Ref<Eigen::VectorXd>& cmd) noexcept;

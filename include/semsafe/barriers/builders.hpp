@@ -200,12 +200,11 @@ class SemanticRowBuilder {
     double scale = 1.0, scale_rate = 0.0;    // speed bounds × scale; [1/s]
     double reduced = 0.0, reduced_rate = 0.0;  // the share of the way from the normal to the reduced limits
     double stale = 0.0, stale_rate = 0.0;      // the same share towards the policy's limits
-    semantics::LimitSet limits;                // the policy's limits (∞: none)
     bool onset = false;                        // the stale phase's first step: capture the speeds
     double since_onset = 0.0;                  // [s] of control time since it
-    double final_scale = 1.0, ramp_s = 0.0, deceleration = 0.0;  // the policy's
   };
   Tightening tight_;
+  const semantics::StalePolicy* policy_ = nullptr;  // of the build in progress
   // Per arm, the TCP, elbow and momentum "box" speeds (√3 · the largest axis component, what the
   // per-axis rows bound) at the stale phase's first step: where a limit without a normal value to
   // blend from starts its ramp.
