@@ -146,11 +146,11 @@ std::vector<Vector2d> convex_hull_2d(std::vector<Vector2d> p) {
 }
 
 namespace {
-// Support value max over the set of n·x (plus the radius).
-double support(const std::vector<Vector2d>& s, double r, const Vector2d& n) {
+// Support value: max over the point set of n·x.
+double support(const std::vector<Vector2d>& s, const Vector2d& n) {
   double m = -std::numeric_limits<double>::infinity();
   for (const Vector2d& p : s) m = std::max(m, n.dot(p));
-  return m + r;
+  return m;
 }
 void add_edge_normals(const std::vector<Vector2d>& s, std::vector<Vector2d>& dirs) {
   if (s.size() < 2) return;
@@ -166,23 +166,24 @@ void add_edge_normals(const std::vector<Vector2d>& s, std::vector<Vector2d>& dir
 
 double signed_distance_2d(const std::vector<Vector2d>& a, double ra, const std::vector<Vector2d>& b, double rb) {
   // For convex sets, sd(A, B) = max over unit n of [min_B n·y − max_A n·x]: the gap along the best
-  // separating direction (negative: the smallest overlap, the penetration depth). Candidates: the
-  // edge normals of both (exact for polygons), the vertex–vertex directions (rounded shapes), and a
-  // fine fan of directions.
+  // separating direction (negative: the smallest overlap, the penetration depth). A disc's support
+  // is its radius in every direction, so the radii come out of the maximum: sd = sd(A₀, B₀) − ra − rb
+  // for the polygons A₀, B₀ (their vertex sets). That maximum is attained at a direction the polygons
+  // themselves name: an edge normal of either (overlap, or a vertex facing an edge) or a
+  // vertex-to-vertex direction (separated, nearest features two vertices). The candidates are
+  // exactly those; a dense fan of directions (a lower bound converging to the same value) is the
+  // brute-force reference in the tests.
   std::vector<Vector2d> dirs;
+  dirs.reserve(2 * (a.size() + b.size()) + a.size() * b.size() + 1);
   add_edge_normals(a, dirs);
   add_edge_normals(b, dirs);
   for (const Vector2d& p : a)
     for (const Vector2d& q : b)
       if ((q - p).norm() > 1e-12) dirs.push_back((q - p).normalized());
-  constexpr int kFan = 720;
-  for (int i = 0; i < kFan; ++i) {
-    const double t = 2.0 * M_PI * i / kFan;
-    dirs.emplace_back(std::cos(t), std::sin(t));
-  }
+  if (dirs.empty()) dirs.emplace_back(1.0, 0.0);  // two coincident points: every direction is the same
   double best = -std::numeric_limits<double>::infinity();
-  for (const Vector2d& n : dirs) best = std::max(best, -support(b, rb, -n) - support(a, ra, n));
-  return best;
+  for (const Vector2d& n : dirs) best = std::max(best, -support(b, -n) - support(a, n));
+  return best - ra - rb;
 }
 
 }  // namespace semsafe::judge

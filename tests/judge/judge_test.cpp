@@ -5,7 +5,9 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <cmath>
+#include <limits>
 #include <random>
 
 #include "judge.hpp"
@@ -56,6 +58,61 @@ TEST(Judge2D, SignedDistanceMatchesClosedForms) {
   EXPECT_NEAR(signed_distance_2d(square(0, 0, 1), 0.0, seg, 0.25), 0.75, 1e-12);
   const std::vector<Vector2d> tilted{{2.0, 2.0}, {3.0, 3.0}};  // its end (2, 2) is nearest the corner (1, 1)
   EXPECT_NEAR(signed_distance_2d(square(0, 0, 1), 0.0, tilted, 0.1), std::sqrt(2.0) - 0.1, 1e-12);
+}
+
+// A second algorithm for the same quantity: the set D = B − A (every b − a). The shapes overlap iff
+// the origin is inside conv(D); sd is the origin's distance to conv(D) when outside (a minimum over
+// every segment between two points of D: the nearest point lies on a hull edge, and no interior
+// segment is nearer) and minus its distance to the boundary when inside (hull edges only: the pairs
+// with every point of D on one side).
+double minkowski_signed_distance(const std::vector<Vector2d>& a, const std::vector<Vector2d>& b) {
+  std::vector<Vector2d> d;
+  for (const Vector2d& y : b)
+    for (const Vector2d& x : a) d.push_back(y - x);
+  auto seg_dist = [](const Vector2d& p, const Vector2d& q) {  // origin to segment pq
+    const Vector2d e = q - p;
+    const double t = e.squaredNorm() > 0 ? std::clamp(-p.dot(e) / e.squaredNorm(), 0.0, 1.0) : 0.0;
+    return (p + t * e).norm();
+  };
+  double outside = std::numeric_limits<double>::infinity(), boundary = outside;
+  bool inside = d.size() > 2;
+  bool any_edge = false;
+  for (std::size_t i = 0; i < d.size(); ++i)
+    for (std::size_t j = 0; j < d.size(); ++j) {
+      outside = std::min(outside, seg_dist(d[i], d[j]));
+      const Vector2d e = d[j] - d[i];
+      if (e.norm() < 1e-12) continue;
+      auto side = [&](const Vector2d& p) { return e.x() * (p - d[i]).y() - e.y() * (p - d[i]).x(); };
+      bool edge = true;  // counter-clockwise hull edge: every point on the left
+      for (const Vector2d& p : d) edge = edge && side(p) >= -1e-12;
+      if (!edge) continue;
+      any_edge = true;
+      boundary = std::min(boundary, seg_dist(d[i], d[j]));
+      inside = inside && side(Vector2d::Zero()) > 0.0;
+    }
+  return inside && any_edge ? -boundary : outside;
+}
+
+TEST(Judge2D, SignedDistanceMatchesTheMinkowskiDifferenceOnRandomShapes) {
+  std::mt19937 rng(77);
+  std::uniform_real_distribution<double> u(-1.0, 1.0), rad(0.0, 0.3);
+  std::uniform_int_distribution<int> count(1, 7);
+  int overlapping = 0, separated = 0;
+  for (int trial = 0; trial < 4000; ++trial) {
+    auto shape = [&](double cx, double cy) {
+      std::vector<Vector2d> p;
+      const int n = count(rng);
+      for (int i = 0; i < n; ++i) p.emplace_back(cx + 0.5 * u(rng), cy + 0.5 * u(rng));
+      return p.size() > 2 ? semsafe::judge::convex_hull_2d(p) : p;
+    };
+    const std::vector<Vector2d> a = shape(0.0, 0.0), b = shape(1.2 * u(rng), 1.2 * u(rng));
+    const double ra = trial % 3 == 0 ? 0.0 : rad(rng), rb = trial % 2 == 0 ? 0.0 : rad(rng);
+    const double ref = minkowski_signed_distance(a, b) - ra - rb;
+    (ref < 0 ? overlapping : separated)++;
+    ASSERT_NEAR(semsafe::judge::signed_distance_2d(a, ra, b, rb), ref, 1e-12) << "trial " << trial;
+  }
+  EXPECT_GT(overlapping, 800);  // both regimes well covered
+  EXPECT_GT(separated, 800);
 }
 
 // The semsafe model of the same cell, for peer checks of the judge's KDL + FCL.
