@@ -93,6 +93,69 @@ fn closed_loop_keeps_barriers() {
     assert!(modified > 100 && named > 0);
 }
 
+#[test]
+fn a_sensor_fault_latches_a_protective_stop_that_brakes_the_plant() {
+    // torque level on the simulator, both shoulder pans turning at 0.6 rad/s, 10 good steps; then
+    // q[3] is NaN for 40 steps (a dead encoder): every step is rejected with the braking command
+    // (from the model's prediction of the state: the arm slows and is held against gravity, never
+    // a replayed command), the 25th latches the stop; valid input while stopped still brakes (Err
+    // PROTECTIVE_STOP) and the plant comes to rest where it is; after the reset the filter runs again
+    let cell = Cell::load(format!("{}/cells/dual_ur.json", models())).unwrap();
+    let mut f = Filter::new(&cell, Level::Torque, None, &Environment::default()).unwrap();
+    assert_eq!(f.settings().protective_stop_after, 25);
+    let mut sim = Simulator::new(&cell, Actuation::Torque, false).unwrap();
+    let mut qd0 = [0.0; 12];
+    qd0[0] = 0.6;
+    qd0[6] = -0.6;
+    sim.set_state(&HOME, &qd0).unwrap();
+    let (mut q, mut qd, mut u) = ([0.0; 12], [0.0; 12], [0.0; 12]);
+    for _ in 0..10 {
+        sim.state(&mut q, &mut qd).unwrap();
+        f.step(&q, &qd, &Nominal::Hold, None, &mut u).unwrap();
+        sim.set_command(&u).unwrap();
+        sim.step(0.0).unwrap();
+    }
+    sim.state(&mut q, &mut qd).unwrap();
+    let speed_at_fault = qd.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    for k in 0..40 {
+        sim.state(&mut q, &mut qd).unwrap();
+        q[3] = f64::NAN;
+        let e = f.step(&q, &qd, &Nominal::Hold, None, &mut u).err().unwrap();
+        assert_eq!(e.status, sys::SEMSAFE_ERR_NOT_FINITE, "step {k}: {}", e.message);
+        let d = f.diagnostics();
+        assert_eq!(d.consecutive_rejections, k + 1);
+        assert_eq!(d.protective_stop != 0, k + 1 >= 25, "step {k}");
+        assert_eq!(d.braking, 1);
+        assert!(u.iter().all(|x| x.is_finite()));
+        sim.set_command(&u).unwrap();
+        sim.step(0.0).unwrap();
+    }
+    sim.state(&mut q, &mut qd).unwrap();
+    let q_latched = q;
+    let speed_at_latch = qd.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    for k in 0..300 {
+        sim.state(&mut q, &mut qd).unwrap();
+        let e = f.step(&q, &qd, &Nominal::Hold, None, &mut u).err().unwrap();
+        assert_eq!(e.status, sys::SEMSAFE_ERR_PROTECTIVE_STOP, "step {k}: {}", e.message);
+        assert_eq!(f.diagnostics().braking, 1);
+        sim.set_command(&u).unwrap();
+        sim.step(0.0).unwrap();
+    }
+    sim.state(&mut q, &mut qd).unwrap();
+    let speed = qd.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    let drift = q.iter().zip(q_latched.iter()).fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+    println!("rust protective stop: plant speed {speed_at_fault:.3} rad/s at the fault, {speed_at_latch:.4} after 80 ms of NaN states, {speed:.2e} 0.6 s later; drift {drift:.4} rad");
+    assert!(speed_at_fault > 0.3, "the plant should still move when the fault starts");
+    assert!(speed_at_latch < 0.1 * speed_at_fault, "the rejected steps did not brake the plant: {speed_at_latch} rad/s");
+    assert!(speed < 1e-3, "the plant did not come to rest: {speed} rad/s");
+    assert!(drift < 0.05, "the arm moved {drift} rad while stopped");
+    f.reset_protective_stop().unwrap();
+    sim.state(&mut q, &mut qd).unwrap();
+    f.step(&q, &qd, &Nominal::Hold, None, &mut u).unwrap();
+    let d = f.diagnostics();
+    assert_eq!((d.protective_stop, d.consecutive_rejections, d.braking), (0, 0, 0));
+}
+
 // --- scene API (mirrors test_scene_bad_input / test_scene_closed_loop of tests/capi/capi_c_test.c)
 
 fn cup() -> Vec<[f64; 3]> {
