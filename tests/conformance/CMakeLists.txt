@@ -72,7 +72,7 @@ else()
 endif()
 add_test(NAME soak_judged COMMAND $<TARGET_FILE:semsafe-soak> --episodes ${_soak_seeds} --level both --seed 1 --jobs 2
                                   --out ${_out}/soak --fail-on silent)
-set_tests_properties(soak_judged PROPERTIES LABELS "conformance;soak" TIMEOUT 1800)
+set_tests_properties(soak_judged PROPERTIES LABELS "conformance;soak" TIMEOUT 1800 COST 300)  # the longest: started first
 # Regression episodes the soak found, each judged with --fail-on violations: the UR5e's jug carried
 # over a cup the UR10e holds (the rule's region moves with the other arm: 338 silent steps, 10 cm
 # into the prism, before the region rows followed the holder).
