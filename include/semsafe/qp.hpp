@@ -211,6 +211,10 @@ class DenseQpSolver {
   int n_max() const noexcept;
   int m_max() const noexcept;
   int soft_max() const noexcept;
+  // The recent peak of a solve's set-up time [s] (factorisation and warm-start seeding, which the
+  // time limit cannot interrupt; the peak decays by 0.1 % per solve; 0 before the first): what a
+  // caller with a time budget must have left before it starts a solve.
+  double max_setup_time_s() const noexcept;
 
  private:
   struct Workspace;

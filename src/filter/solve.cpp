@@ -68,7 +68,8 @@ bool CellFilter::Impl::budget_left(qp::DenseQpSolver& solver) noexcept {
   double time = 0.0;  // 0: no wall-time bound
   if (s.step_budget_s > 0.0) {
     time = s.step_budget_s - std::chrono::duration<double>(std::chrono::steady_clock::now() - step_t0).count();
-    if (!(time > 0.0)) diag.budget_exhausted = true;
+    // a solve whose set-up (not interruptible) would not fit in what is left is not started
+    if (!(time > solver.max_setup_time_s())) diag.budget_exhausted = true;
   }
   if (work <= 0) diag.budget_exhausted = true;
   if (diag.budget_exhausted) return false;

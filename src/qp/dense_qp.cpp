@@ -37,6 +37,7 @@ struct DenseQpSolver::Workspace {
   Eigen::VectorXd Ax, work_m;
   mutable Eigen::VectorXd row_norm;  // per solve: ‖n_i‖ once computed, −1 until then (see norm_of_row)
   bool updated_since_solve = false;  // x, u or the active set changed by steps since solve_on_active_set
+  double setup_peak_s = 0.0;         // the recent peak of a solve's set-up time (see max_setup_time_s)
   std::vector<int> iact;          // active constraint ids, in R's column order
   std::vector<int> slack_of_row;  // −1 for hard rows
   std::vector<int> row_of_slack;
@@ -621,12 +622,15 @@ Status DenseQpSolver::Workspace::run(const ProblemView& p, Result& res, const Wa
   }
   R.topLeftCorner(N, N).setZero();
 
+  const bool timed = settings.time_limit_s > 0.0;
+  const auto elapsed = [&] { return std::chrono::duration<double>(Clock::now() - t0).count(); };
   if (m_guess + n_guess > 0 || s > 0) {
     seed_slack_bounds();
     if (m_guess + n_guess > 0) apply_guess(m_guess, n_guess);
     // Restore dual feasibility: drop guessed inequalities with negative multipliers.
     for (;;) {
       solve_on_active_set();
+      if (timed && elapsed() > settings.time_limit_s) break;  // checked below
       int worst = kNone;
       double worst_u = 0.0;
       for (int a = 0; a < nact; ++a) {
@@ -642,9 +646,17 @@ Status DenseQpSolver::Workspace::run(const ProblemView& p, Result& res, const Wa
   } else {
     solve_on_active_set();  // unconstrained minimum x = −P⁻¹q
   }
+  // The set-up (factorisation, warm-start seeding) is not interruptible: its time is checked once
+  // it is done, and its recent peak (decaying 0.1 % per solve) is what a caller with a time budget
+  // must have left before it starts a solve (max_setup_time_s).
+  const double setup_s = elapsed();
+  setup_peak_s = std::max(setup_s, 0.999 * setup_peak_s);
+  if (timed && setup_s > settings.time_limit_s) {
+    write_result(res, Status::kTimeLimit);
+    return finish(Status::kTimeLimit);
+  }
 
   const int max_it = settings.max_iterations;
-  const bool timed = settings.time_limit_s > 0.0;
   int refinements = 0;
   for (;;) {
     compute_Ax();
@@ -670,7 +682,7 @@ Status DenseQpSolver::Workspace::run(const ProblemView& p, Result& res, const Wa
         write_result(res, Status::kIterationLimit);
         return finish(Status::kIterationLimit);
       }
-      if (timed && std::chrono::duration<double>(Clock::now() - t0).count() > settings.time_limit_s) {
+      if (timed && elapsed() > settings.time_limit_s) {
         write_result(res, Status::kTimeLimit);
         return finish(Status::kTimeLimit);
       }
@@ -748,6 +760,7 @@ Status DenseQpSolver::solve(const ProblemView& problem, Result& result, WarmStar
 Settings& DenseQpSolver::settings() noexcept { return w_->settings; }
 const Settings& DenseQpSolver::settings() const noexcept { return w_->settings; }
 int DenseQpSolver::n_max() const noexcept { return w_->n_max; }
+double DenseQpSolver::max_setup_time_s() const noexcept { return w_->setup_peak_s; }
 int DenseQpSolver::m_max() const noexcept { return w_->m_max; }
 int DenseQpSolver::soft_max() const noexcept { return w_->soft_max; }
 

@@ -455,6 +455,31 @@ TEST(DenseQp, IterationLimitAndTimeLimit) {
   EXPECT_EQ(solver.solve(p.view(), r), Status::kSolved);
 }
 
+// The set-up (factorisation, warm-start seeding) cannot be interrupted: its time counts against the
+// limit once it is done, even when no iteration follows, and its recent peak is reported so that a
+// caller with a budget knows what it must have left before it starts a solve.
+TEST(DenseQp, TheSetUpCountsAgainstTheTimeLimit) {
+  DenseQpSolver solver(3, 2);
+  Result r(3, 2);
+  OwnedProblem p;
+  p.P = MatrixXd::Identity(3, 3);
+  p.q = VectorXd::Constant(3, -1.0);  // unconstrained minimum x = (1, 1, 1): inside every row
+  p.A = MatrixXd::Identity(2, 3);
+  p.l = VectorXd::Constant(2, -10.0);
+  p.u = VectorXd::Constant(2, 10.0);
+  EXPECT_EQ(solver.max_setup_time_s(), 0.0);
+  ASSERT_EQ(solver.solve(p.view(), r), Status::kSolved);
+  EXPECT_EQ(r.iterations, 0);  // no iteration: the old per-iteration check never ran
+  EXPECT_NEAR(r.x()[0], 1.0, 1e-12);
+  const double peak = solver.max_setup_time_s();
+  EXPECT_GT(peak, 0.0);
+  EXPECT_LE(peak, r.solve_time_s);
+  solver.settings().time_limit_s = 1e-12;  // shorter than any set-up
+  EXPECT_EQ(solver.solve(p.view(), r), Status::kTimeLimit);
+  EXPECT_EQ(r.iterations, 0);
+  EXPECT_GE(solver.max_setup_time_s(), 0.999 * peak);  // the peak decays by 0.1 % per solve at most
+}
+
 // eq 19: soft CBF rows with linear (and quadratic) slack penalties.
 TEST(DenseQp, SoftRowsRelaxConflictingBarriers) {
   const int n = 3;

@@ -3,10 +3,16 @@
 //                    semsafe_scene_set_json;
 //   first byte odd:  raw bytes decoded into objects, grasps and rules (counts, kinds, indices,
 //                    links, parameters, poses, vertices — often out of range, NaN or Inf) for
-//                    semsafe_scene_set.
+//                    semsafe_scene_set;
+//   first byte & 15 == 13: the stale policy and the scene clock — a fuzzed semsafe_stale_policy_t
+//                    (every field, struct_size too) for semsafe_filter_attach_scene, then a clock
+//                    that returns fuzzed times (NaN, ±∞, backwards, 1e300) for
+//                    semsafe_scene_set_clock, a keep_out scene published on it and steps run on it;
+//                    the defaults and the steady clock are restored afterwards.
 // Invariants besides "no crash, no sanitizer report": every rejection carries a message and
 // leaves the published count unchanged, every success increments it; after any publication the
-// attached filter's step is accepted and its command finite.
+// attached filter's step is accepted and its command finite — whatever the policy and the clock
+// (a clock that is not finite makes the scene stale, never the command NaN).
 #include <cstring>
 #include <vector>
 
@@ -54,6 +60,70 @@ void rotation(fuzz::Reader& r, double* R) {
   }
 }
 
+// A clock that replays fuzzed readings, cycling.
+struct FuzzClock {
+  double t[8] = {};
+  int n = 1, i = 0;
+};
+double fuzz_clock(void* user) {
+  FuzzClock& c = *static_cast<FuzzClock*>(user);
+  return c.t[c.i++ % c.n];
+}
+
+void require_step(semsafe_filter_t* f) {
+  static const double q[12] = {0.0, -1.6, 1.6, -1.6, -1.6, 0.0, 0.0, -1.6, 1.6, -1.6, -1.6, 0.0};
+  static const double qd[12] = {0.1, 0, 0, 0, 0, 0, 0, -0.1, 0, 0, 0, 0};
+  double cmd[12];
+  semsafe_nominal_t nom;
+  semsafe_nominal_default(&nom);
+  fuzz::require(semsafe_filter_step(f, q, qd, 12, &nom, cmd, 12) == SEMSAFE_OK, "the step accepts a valid state");
+  for (double c : cmd) fuzz::require(std::isfinite(c), "command finite");
+}
+
+void stale_policy_and_clock(State& st, fuzz::Reader& r) {
+  fuzz::Padded<semsafe_stale_policy_t> padded{};
+  semsafe_stale_policy_t& p = padded.value;
+  semsafe_stale_policy_default(&p);
+  for (double* x : {&p.extra_margin_m, &p.speed_scale, &p.tcp_speed_max_mps, &p.elbow_speed_max_mps, &p.momentum_max_kgmps,
+                    &p.deceleration_mps2, &p.object_speed_mps, &p.margin_growth_max_m})
+    if (r.get<uint8_t>() % 2) *x = r.real();
+  p.force_reduced_limits = r.get<int8_t>() % 3;
+  if (r.get<uint8_t>() == 1) p.struct_size = r.get<uint8_t>();
+  if (semsafe_filter_attach_scene(st.filter, st.scene, &p) != SEMSAFE_OK)
+    fuzz::require(std::strlen(semsafe_filter_last_error(st.filter)) > 0, "a message with every refused policy");
+  static FuzzClock clock;
+  clock.n = 1 + r.get<uint8_t>() % 8;
+  clock.i = 0;
+  for (int k = 0; k < clock.n; ++k) clock.t[k] = r.get<uint8_t>() % 2 ? r.real() : 100.0 + 0.002 * k * r.get<uint8_t>();
+  const semsafe_status_t cs = semsafe_scene_set_clock(st.scene, fuzz_clock, &clock);
+  // checked once, on its first reading
+  fuzz::require(std::isfinite(clock.t[0]) ? cs == SEMSAFE_OK : cs == SEMSAFE_ERR_NOT_FINITE, "set_clock refuses a clock that reads non-finite");
+  // a keep_out rule on the UR5e's tool (the margin that grows while stale), published on the clock
+  semsafe_scene_object_t box;
+  semsafe_scene_object_default(&box, "box");
+  box.position[0] = 0.5;
+  box.position[2] = 0.1;
+  for (double& x : box.box_size) x = 0.1;
+  semsafe_rule_t rule{};
+  rule.kind = SEMSAFE_RULE_KEEP_OUT;
+  rule.subject_kind = SEMSAFE_SUBJECT_TOOL;
+  rule.margin_m = 0.05;
+  semsafe_scene_desc_t d;
+  semsafe_scene_desc_default(&d);
+  d.objects = &box;
+  d.object_count = 1;
+  d.rules = &rule;
+  d.rule_count = 1;
+  if (r.get<uint8_t>() % 2) d.stamp_s = r.real();
+  const uint64_t before = published(st.scene);
+  if (semsafe_scene_set(st.scene, &d) == SEMSAFE_OK) fuzz::require(published(st.scene) == before + 1, "published");
+  else fuzz::require(std::strlen(semsafe_scene_last_error(st.scene)) > 0, "a message with every refused publication");
+  const int steps = 1 + r.get<uint8_t>() % 6;
+  for (int k = 0; k < steps; ++k) require_step(st.filter);
+  fuzz::require(semsafe_scene_set_clock(st.scene, nullptr, nullptr) == SEMSAFE_OK, "the steady clock restored");
+  fuzz::require(semsafe_filter_attach_scene(st.filter, st.scene, nullptr) == SEMSAFE_OK, "the default policy restored");
+}
+
 }  // namespace
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
@@ -61,6 +131,12 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   State& st = state();
   const uint64_t before = published(st.scene);
   semsafe_status_t status;
+  if ((data[0] & 15) == 13) {
+    fuzz::Reader r{data + 1, size - 1};
+    stale_policy_and_clock(st, r);
+    require_step(st.filter);
+    return 0;
+  }
   if (data[0] % 2 == 0) {
     const std::string all = fuzz::text(data + 1, size - 1);
     const std::size_t nul = all.find('\0');
@@ -129,13 +205,6 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     fuzz::require(after == before, "a rejected publication publishes nothing");
     fuzz::require(std::strlen(semsafe_scene_last_error(st.scene)) > 0, "a message with every error");
   }
-  // the filter consumes whatever is published
-  static const double q[12] = {0.0, -1.6, 1.6, -1.6, -1.6, 0.0, 0.0, -1.6, 1.6, -1.6, -1.6, 0.0};
-  static const double qd[12] = {0.1, 0, 0, 0, 0, 0, 0, -0.1, 0, 0, 0, 0};
-  double cmd[12];
-  semsafe_nominal_t nom;
-  semsafe_nominal_default(&nom);
-  fuzz::require(semsafe_filter_step(st.filter, q, qd, 12, &nom, cmd, 12) == SEMSAFE_OK, "the step accepts a valid state");
-  for (double c : cmd) fuzz::require(std::isfinite(c), "command finite");
+  require_step(st.filter);  // the filter consumes whatever is published
   return 0;
 }
