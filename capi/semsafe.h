@@ -263,7 +263,8 @@ typedef struct semsafe_filter_settings_t {
   /* --- appended in 0.1 --- */
   int32_t protective_stop_after;     /* consecutive rejected steps that latch the protective stop ([0, 10⁶]; default 25 =
                                         50 ms at 500 Hz; 0 = never latch, every rejection still brakes) */
-  double brake_damping;              /* torque-level braking: g + c − brake_damping · M(q) q̇ within the torque limits [1/s]
+  double brake_damping;              /* torque-level braking: g + c − α · brake_damping · M(q) q̇, α ≤ 1 the largest
+                                        within the torque limits (every joint slows in proportion) [1/s]
                                         ([0, 1000]; default 50) */
   /* --- appended in 0.1 --- */
   double step_budget_s;              /* wall-time budget of one step from its entry [s] ([0, 1]; default 0 = none, the step is
@@ -382,7 +383,8 @@ SEMSAFE_API void semsafe_task_target_set(semsafe_task_target_t* target, const do
  *   velocity level: from the measured qd (when finite and within twice the velocity limits; else from
  *     the last command returned, which the drive follows) towards 0 by at most
  *     acceleration_max · period_s per step;
- *   torque level: g(q) + c(q, qd) − brake_damping · M(q) qd within the torque limits, at the measured
+ *   torque level: g(q) + c(q, qd) − α · brake_damping · M(q) qd, α ≤ 1 the largest within the torque
+ *     limits (every joint slows in proportion, none is sped up), at the measured
  *     state when usable, else at the model's prediction of it (the last usable state carried forward
  *     by the forward dynamics under the commands sent since) — also before the first accepted step:
  *     gravity is compensated from the first usable q on. Only when no usable q was ever passed is

@@ -11,7 +11,7 @@
 // nominal command exactly), first with every barrier row hard; when that QP is infeasible (at
 // velocity level, first without the per-period acceleration bounds, keeping the rows hard), again
 // with the barrier rows soft (eq 19, linear penalty ρ); when that fails too, a defined fallback:
-// braking (torque: maximal deceleration within the torque limits; velocity: decelerate to zero
+// braking (torque: the largest deceleration along −q̇ within the torque limits; velocity: decelerate to zero
 // within the acceleration limits). The outcome is always reported in Diagnostics.
 //
 // The rows come from the barrier layer (semsafe/barriers/): the filter plans them at set-up and,
@@ -62,8 +62,9 @@ struct FilterGains : BarrierParams {
   // Protective stop: this many consecutive rejected steps (default 25 = 50 ms at 500 Hz) latch it;
   // only reset_protective_stop() clears it. 0 = never latch (every rejection still brakes).
   int protective_stop_after = 25;
-  // Torque-level braking command: g + c − brake_damping · M(q) q̇ within the torque limits [1/s]
-  // (the joint velocities decay with time constant 1 / brake_damping while the limits allow).
+  // Torque-level braking command: g + c − α · brake_damping · M(q) q̇ [1/s], α ≤ 1 the largest
+  // within the torque limits (the joint velocities decay with time constant 1 / (α brake_damping),
+  // every joint in proportion: a torque clamped joint by joint would speed some up).
   double brake_damping = 50.0;
 };
 
@@ -207,8 +208,8 @@ class CellFilter {
   //   STOPPED --reset_protective_stop()--> RUNNING
   // The braking command never replays a command open loop. Velocity level: from the measured q̇
   // (when it is usable; else from the last command returned, which the drive follows) towards 0
-  // by at most acceleration_max · period per step. Torque level: g(q) + c(q, q̇) − brake_damping ·
-  // M(q) q̇ within the torque limits, at the measured state when usable, else at the model's
+  // by at most acceleration_max · period per step. Torque level: g(q) + c(q, q̇) − α brake_damping ·
+  // M(q) q̇ (α ≤ 1 as the torque limits allow), at the measured state when usable, else at the model's
   // prediction of it (the last usable state carried forward by the forward dynamics under the
   // commands sent since, RK4) — before the first accepted step too: gravity is compensated as soon
   // as one usable q was seen. Only when no usable q was ever given is the torque command zero

@@ -8,6 +8,27 @@
 
 namespace semsafe {
 
+void braking_torque(const Eigen::MatrixXd& M, const Eigen::VectorXd& nle, const Eigen::Ref<const Eigen::VectorXd>& qd, double rate,
+                    const Eigen::Ref<const Eigen::VectorXd>& torque_max, Eigen::VectorXd& tmp, Eigen::Ref<Eigen::VectorXd> out) noexcept {
+  const Eigen::Index dof = qd.size();
+  tmp = -rate * qd;
+  out.noalias() = M * tmp;  // the full brake's share beyond nle
+  double alpha = 1.0;
+  bool holds = true;  // nle itself within the limits
+  for (Eigen::Index j = 0; j < dof; ++j) {
+    const double t = torque_max[j], g = nle[j], b = out[j];
+    if (!(std::abs(g) <= t)) holds = false;
+    else if (b > 0.0) alpha = std::min(alpha, (t - g) / b);
+    else if (b < 0.0) alpha = std::min(alpha, (-t - g) / b);
+  }
+  if (!(alpha >= 0.0)) alpha = 0.0;
+  for (Eigen::Index j = 0; j < dof; ++j) {
+    const double t = torque_max[j];
+    const double v = nle[j] + alpha * out[j];
+    out[j] = std::isfinite(v) ? (holds ? std::clamp(v, -t, t) : std::clamp(nle[j] + out[j], -t, t)) : 0.0;
+  }
+}
+
 bool CellFilter::Impl::usable_q(const double* q) const noexcept {
   if (q == nullptr) return false;
   for (int c = 0; c < n; ++c)
@@ -60,8 +81,9 @@ void CellFilter::Impl::predict(double dt) noexcept {
 
 // Velocity level: towards zero by at most a_max · period from the measured q̇ (or, with none, from
 // the last command returned: the drive follows it), never beyond the velocity limits. Torque
-// level: g + c − D M q̇ at the measured state, or at the model's prediction of it from the last
-// usable state under the commands sent since (predict()).
+// level: g + c − α D M q̇ (braking_torque: α ≤ 1 as the torque limits allow) at the measured state,
+// or at the model's prediction of it from the last usable state under the commands sent since
+// (predict()).
 void CellFilter::Impl::brake(const double* q, const double* qd, Eigen::Ref<Eigen::VectorXd> cmd) noexcept {
   const bool qd_ok = usable_qd(qd);
   if (level() == FilterLevel::kVelocity) {
@@ -95,14 +117,7 @@ void CellFilter::Impl::brake(const double* q, const double* qd, Eigen::Ref<Eigen
     const auto qda = brake_qd.segment(a.offset, a.dof);
     nonlinear_effects(*a.model, d, qa, qda);  // runs the forward kinematics at qa
     crba_from_kinematics(*a.model, d);
-    w.tmp = -s.brake_damping * qda;
-    auto out_u = cmd.segment(a.offset, a.dof);
-    out_u.noalias() = d.M * w.tmp;
-    out_u += d.nle;
-    for (int j = 0; j < a.dof; ++j) {
-      const double t = layout.torque_max()[a.offset + j];
-      out_u[j] = std::isfinite(out_u[j]) ? std::clamp(out_u[j], -t, t) : 0.0;
-    }
+    braking_torque(d.M, d.nle, qda, s.brake_damping, layout.torque_max().segment(a.offset, a.dof), w.tmp, cmd.segment(a.offset, a.dof));
   }
   last_out = cmd;
 }

@@ -37,6 +37,15 @@ struct ArmNominal {
   bool posture_set = false;
 };
 
+// Torque level: the braking torque Γ = nle + α M (−rate · q̇) of one arm, α ∈ [0, 1] the largest
+// the torque limits allow — the joint accelerations are −α · rate · q̇, every joint slowing in
+// proportion and none sped up (a torque clamped joint by joint is another direction in joint space:
+// through M's coupling it accelerated a UR10e base joint 0.42 rad/s past its speed limit in one
+// step). When nle alone is beyond a joint's limit (no α holds) the torque is clamped joint by joint.
+// Non-finite values give 0 for that joint. Allocation-free; `tmp` is a work vector of the arm's size.
+void braking_torque(const Eigen::MatrixXd& M, const Eigen::VectorXd& nle, const Eigen::Ref<const Eigen::VectorXd>& qd, double rate,
+                    const Eigen::Ref<const Eigen::VectorXd>& torque_max, Eigen::VectorXd& tmp, Eigen::Ref<Eigen::VectorXd> out) noexcept;
+
 struct CellFilter::Impl {
   Impl(const Cell& c, FilterLevel lv, FilterSettings st, Environment e);
 

@@ -110,8 +110,9 @@ void CellFilter::Impl::objective() noexcept {
   }
 }
 
-// Braking: torque level, maximal deceleration within the torque limits (aim to stop in one period,
-// then clamp); velocity level, decelerate to zero as fast as the plant can follow (velocity_step).
+// Braking: torque level, the largest deceleration the torque limits allow along −q̇ (aim to stop in
+// one period, scaled down as one whole: braking_torque); velocity level, decelerate to zero as fast
+// as the plant can follow (velocity_step).
 void CellFilter::Impl::fallback(const Eigen::VectorXd& qd, Eigen::Ref<Eigen::VectorXd> cmd) noexcept {
   for (std::size_t ai = 0; ai < ctx.arms.size(); ++ai) {
     const barriers::ArmContext& a = ctx.arms[ai];
@@ -119,13 +120,7 @@ void CellFilter::Impl::fallback(const Eigen::VectorXd& qd, Eigen::Ref<Eigen::Vec
     const auto qda = qd.segment(a.offset, a.dof);
     auto out_u = cmd.segment(a.offset, a.dof);
     if (level() == FilterLevel::kTorque) {
-      w.tmp = -qda / s.period_s;
-      out_u.noalias() = a.data->M * w.tmp;
-      out_u += a.data->nle;
-      for (int j = 0; j < a.dof; ++j) {
-        const double t = layout.torque_max()[a.offset + j];
-        out_u[j] = std::clamp(out_u[j], -t, t);
-      }
+      braking_torque(a.data->M, a.data->nle, qda, 1.0 / s.period_s, layout.torque_max().segment(a.offset, a.dof), w.tmp, out_u);
     } else {
       for (int j = 0; j < a.dof; ++j) {
         const double dv = velocity_step(a.offset + j);

@@ -259,7 +259,8 @@ TEST_P(BothLevels, BrakingCommandMatchesItsClosedForm) {
 
 // A bad nominal at a good state brakes through the filter: the command is exactly the one the
 // same filter returns for the braking command given as its nominal (a peer filter fed the closed
-// form: velocity level q̇ − clamp(q̇, ±a_max·T), torque level RNEA with q̈ = −D q̇), so every row
+// form: velocity level q̇ − clamp(q̇, ±a_max·T), torque level RNEA with q̈ = −α D q̇, α ≤ 1 the
+// largest the torque limits allow), so every row
 // holds while the arm brakes; counted as a rejection all the same. The arms are driven into the
 // table and each other first, so that the rows are active when the nominal breaks.
 TEST_P(BothLevels, ABadNominalBrakesThroughTheRows) {
@@ -299,10 +300,16 @@ TEST_P(BothLevels, ABadNominalBrakesThroughTheRows) {
         } else {
           const Model& m = cell().robots[static_cast<std::size_t>(a)].model;
           Data d(m);
+          // Γ = nle + α (RNEA(q̈ = −D q̇) − nle), α ≤ 1 the largest the torque limits allow
           const Eigen::VectorXd qdd = -s.brake_damping * qd.segment(6 * a, 6);
-          Eigen::VectorXd tau = rnea(m, d, q.segment(6 * a, 6), qd.segment(6 * a, 6), qdd);
-          for (int j = 0; j < 6; ++j) tau[j] = std::clamp(tau[j], -L.torque_max()[6 * a + j], L.torque_max()[6 * a + j]);
-          closed.joint_command.segment(6 * a, 6) = tau;
+          const Eigen::VectorXd full = rnea(m, d, q.segment(6 * a, 6), qd.segment(6 * a, 6), qdd);
+          const Eigen::VectorXd nle = rnea(m, d, q.segment(6 * a, 6), qd.segment(6 * a, 6), Eigen::VectorXd::Zero(6));
+          double alpha = 1.0;
+          for (int j = 0; j < 6; ++j) {
+            const double t = L.torque_max()[6 * a + j], b = full[j] - nle[j];
+            if (b != 0.0) alpha = std::min(alpha, ((b > 0.0 ? t : -t) - nle[j]) / b);
+          }
+          closed.joint_command.segment(6 * a, 6) = nle + alpha * (full - nle);
         }
       }
       ASSERT_EQ(f.step(q, qd, broken, cmd), StepStatus::kInvalidInput) << k;
@@ -693,6 +700,77 @@ TEST_P(BothLevels, ForwardInvarianceUnderAdversarialNominal) {
 // level, the adversarial nominal re-targeted every 2 s, exact distances (far field off), until
 // 5 slack steps: each slack command meets every C_lim row, and the episode keeps the joints in
 // their limits.
+// The braking fallback (a QP that fails or runs out of its budget) at the torque level: Γ = nle −
+// α M q̇ / T with α as large as the torque limits allow, so that every joint slows in proportion.
+// The former law clamped M(−q̇/T) + nle joint by joint, a different direction in joint space:
+// through the inertia coupling it sped joints up — with this test's budget the plant ran a UR10e
+// base joint 1.60 rad/s past its speed limit (5.39 with a budget of 25). The adversarial nominal
+// of the forward-invariance test with a QP work budget of 30 active-set changes, so that thousands
+// of constrained steps brake; judged on the plant (the simulator's joint speeds and positions).
+TEST(TorqueFilter, TheBrakingFallbackSlowsEveryJointWithinItsLimits) {
+  FilterSettings s;
+  s.qp_work_budget = 30;
+  CellFilter f(cell(), FilterLevel::kTorque, s, semsafe::testing::cell_environment());
+  semsafe::testing::Plant plant(cell(), FilterLevel::kTorque, s.period_s);
+  std::mt19937 rng(21);
+#if defined(SEMSAFE_SANITIZER_BUILD)
+  const int starts = 8, steps = 1000;
+#else
+  const int starts = 40, steps = 2000;
+#endif
+  Eigen::VectorXd cmd(f.dof()), zero = Eigen::VectorXd::Zero(f.dof());
+  Nominal probe;
+  int episodes = 0, fallback = 0;
+  double over_position = 0.0, over_speed = 0.0, min_h[4] = {1e9, 1e9, 1e9, 1e9};
+  std::vector<std::unique_ptr<Data>> dd;
+  for (const auto& r : cell().robots) dd.push_back(std::make_unique<Data>(r.model));
+  for (int e = 0; episodes < starts && e < 20 * starts; ++e) {
+    const Eigen::VectorXd q0 = semsafe::testing::random_config(f, rng);
+    f.step(q0, zero, probe, cmd);
+    const auto& d0 = f.diagnostics();
+    if (d0.status != StepStatus::kOk || d0.h_min[1] < 0.02 || d0.h_min[2] < 0.02) continue;  // not a safe start
+    ++episodes;
+    Eigen::VectorXd target = semsafe::testing::random_config(f, rng);
+    plant.q = q0;
+    plant.qd = zero;
+    Nominal nom;
+    nom.source = Nominal::Source::kJointCommand;
+    nom.joint_command = zero;
+    for (int k = 0; k < steps; ++k) {
+      if (k > 0 && k % 1000 == 0) target = semsafe::testing::random_config(f, rng);
+      int o = 0;
+      for (std::size_t a = 0; a < cell().robots.size(); ++a) {
+        const Model& m = cell().robots[a].model;
+        const Eigen::VectorXd g = gravity(m, *dd[a], plant.q.segment(o, 6));
+        nom.joint_command.segment(o, 6) = g + m.torque_max().cwiseProduct(
+                                                  (2.0 * (target.segment(o, 6) - plant.q.segment(o, 6)) - 0.5 * plant.qd.segment(o, 6)).cwiseMax(-1.0).cwiseMin(1.0));
+        o += 6;
+      }
+      ASSERT_EQ(f.step(plant.q, plant.qd, nom, cmd), StepStatus::kOk);
+      const auto& d = f.diagnostics();
+      fallback += d.outcome == FilterOutcome::kFallback;
+      for (int c = 0; c < 4; ++c) min_h[c] = std::min(min_h[c], d.h_min[static_cast<std::size_t>(c)]);
+      plant.step(cmd);
+      for (int j = 0; j < f.dof(); ++j) {
+        const auto& lim = cell().robots[static_cast<std::size_t>(j / 6)].model.link(j % 6).limits;
+        ASSERT_LE(std::abs(cmd[j]), lim.torque_max * (1.0 + 1e-12));
+        over_position = std::max({over_position, plant.q[j] - lim.position_max, lim.position_min - plant.q[j]});
+        over_speed = std::max(over_speed, std::abs(plant.qd[j]) - lim.velocity_max);
+      }
+    }
+  }
+  std::printf("[braking fallback] %d episodes × %d steps, %d braked by the fallback: plant speed over its limit by %.2e rad/s, position by %.2e rad; "
+              "min h lim %.2e self %.2e env %.2e\n",
+              episodes, steps, fallback, over_speed, over_position, min_h[0], min_h[1], min_h[2]);
+  ASSERT_EQ(episodes, starts);
+  EXPECT_GT(fallback, steps);  // the fallback really ran, often
+  EXPECT_LE(over_speed, 1e-6);
+  EXPECT_LE(over_position, 1e-6);
+  EXPECT_GE(min_h[0], -1e-6);
+  EXPECT_GE(min_h[1], -1e-6);
+  EXPECT_GE(min_h[2], -1e-6);
+}
+
 TEST(TorqueFilter, SlackRetryKeepsTheJointLimitRowsHard) {
   FilterSettings s;
   s.far_field_distance_m = 0.0;
