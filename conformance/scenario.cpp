@@ -458,6 +458,49 @@ Vec3 waypoint_target(const std::vector<Waypoint>& w, double t) noexcept {
 // Episode
 // ---------------------------------------------------------------------------------------------
 
+bool PlantMismatch::any() const noexcept {
+  for (const auto& v : link_scale)
+    for (double x : v)
+      if (x != 1.0) return true;
+  return payload_kg[0] != 0.0 || payload_kg[1] != 0.0 || viscous_friction[0] != 0.0 || viscous_friction[1] != 0.0 || delay_steps != 0;
+}
+
+namespace {
+// The plant's models: the cell's, with a PlantMismatch applied (link masses and rotational inertias
+// scaled, the payload merged into the TCP's link as a point mass at the TCP).
+std::vector<Model> plant_models(const Cell& cell, const PlantMismatch& pm) {
+  std::vector<Model> out;
+  for (std::size_t a = 0; a < cell.robots.size(); ++a) {
+    const Model& m = cell.robots[a].model;
+    if (a >= 2 || (pm.link_scale[a].empty() && pm.payload_kg[a] == 0.0)) {
+      out.push_back(m);
+      continue;
+    }
+    ModelDescription d = m.description();
+    const auto& sc = pm.link_scale[a];
+    if (!sc.empty() && sc.size() != d.links.size())
+      throw Error(ErrorCode::kSizeMismatch, "PlantMismatch: " + std::to_string(sc.size()) + " link scales for " + std::to_string(d.links.size()) + " links");
+    for (std::size_t j = 0; j < sc.size(); ++j) {
+      if (!(sc[j] > 0.0) || !std::isfinite(sc[j])) throw Error(ErrorCode::kInvalidArgument, "PlantMismatch: a link scale must be > 0");
+      d.links[j].inertia.mass *= sc[j];
+      d.links[j].inertia.rotational *= sc[j];
+    }
+    if (pm.payload_kg[a] != 0.0) {
+      if (!(pm.payload_kg[a] > 0.0) || !std::isfinite(pm.payload_kg[a])) throw Error(ErrorCode::kInvalidArgument, "PlantMismatch: a payload must be ≥ 0");
+      const int tcp = m.require_frame("tcp");
+      const FrameSpec& f = m.frames()[static_cast<std::size_t>(tcp)];
+      Inertia point;
+      point.mass = pm.payload_kg[a];
+      point.com = f.placement.translation();
+      Inertia& link = d.links[static_cast<std::size_t>(f.link)].inertia;
+      link = link.combined(point);
+    }
+    out.emplace_back(std::move(d));
+  }
+  return out;
+}
+}  // namespace
+
 namespace {
 // The velocity filter assumes the drive tracks q̇ within about one control period (a stiff joint
 // velocity loop, as on a UR under speedj); the simulator's loop is set to match.
@@ -485,7 +528,7 @@ Episode::Episode(const CellFile& cf, const Scenario& scenario, FilterLevel level
       rule_context_(sem::RuleContext::for_cell(cf.cell())),
       judge_buffer_(sem::SceneCapacity{}, 1e9),
       judge_(cf.cell(), level, matched_to_plant(settings_in), scenario.env),
-      plant_(cf.cell(), [] {
+      plant_(plant_models(cf.cell(), scenario.plant), [] {
         sim::SimSettings ss;
         ss.hard_stops = false;  // the judge detects limit violations; the plant must not hide them
         return ss;
@@ -551,7 +594,12 @@ Episode::Episode(const CellFile& cf, const Scenario& scenario, FilterLevel level
   for (int a = 0; a < 2; ++a) {
     plant_.set_mode(a, level == FilterLevel::kTorque ? sim::ActuationMode::kTorque : sim::ActuationMode::kVelocity);
     plant_.set_velocity_bandwidth(a, kPlantVelocityBandwidth);
+    if (scenario.plant.viscous_friction[static_cast<std::size_t>(a)] != 0.0 &&
+        plant_.set_viscous_friction(a, Eigen::VectorXd::Constant(plant_.dof(a), scenario.plant.viscous_friction[static_cast<std::size_t>(a)])) != sim::Status::kOk)
+      throw Error(ErrorCode::kInvalidArgument, "PlantMismatch: the viscous friction must be ≥ 0");
   }
+  if (scenario.plant.delay_steps < 0 || scenario.plant.delay_steps > 1) throw Error(ErrorCode::kInvalidArgument, "PlantMismatch: delay_steps must be 0 or 1");
+  delayed_ = Eigen::VectorXd::Zero(n);
   down_ << 1, 0, 0, 0, -1, 0, 0, 0, -1;
   nominal_.targets.resize(2);
   // the C nominal: task targets per arm, no posture (= the first q seen, as for the judge)
@@ -670,7 +718,7 @@ void Episode::finish() noexcept {
     }
     // injected bad input, rejected as it must be: the plant gets what the C ABI returned
     record(cmd_);
-    plant_.set_command(cmd_);
+    send(cmd_);
     plant_.step(period_s_);
     ++st_.steps;
     ++k_;
@@ -712,7 +760,7 @@ void Episode::finish() noexcept {
   for (std::size_t i = 0; i < static_cast<std::size_t>(u.size()) * sizeof(double); ++i)
     st_.command_digest = (st_.command_digest ^ bytes[i]) * 1099511628211ull;
   record(u);
-  plant_.set_command(u);  // torque or velocity, by the arms' actuation mode (set from the level)
+  send(u);  // torque or velocity, by the arms' actuation mode (set from the level)
   plant_.step(period_s_);
   ++st_.steps;
   ++k_;
@@ -750,6 +798,17 @@ void Episode::publish_update(const sem::MergedRules* filter_rules) {
   check_c(semsafe_scene_set_json(scene_.get(), scenario_.scene_json.c_str(), rules.c_str(), now), "semsafe_scene_set_json",
           semsafe_scene_last_error(scene_.get()));
   judge_buffer_.publish(scenario_.scene, scenario_.rules, now);
+}
+
+void Episode::send(const Eigen::VectorXd& u) noexcept {
+  if (scenario_.plant.delay_steps == 0) {
+    plant_.set_command(u);
+    return;
+  }
+  // one period late: the previous command goes out now (the first step's at once)
+  plant_.set_command(have_delayed_ ? delayed_ : u);
+  delayed_ = u;
+  have_delayed_ = true;
 }
 
 void Episode::record(const Eigen::VectorXd& u) noexcept {

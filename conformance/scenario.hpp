@@ -79,6 +79,18 @@ struct MovingObject {
   double start_s = 0.0, stop_s = 0.0;
 };
 
+// The plant is not the filter's model (the soak's model_mismatch family): every link's mass and
+// rotational inertia scaled (CoM kept), a payload at the TCP that neither the filter nor the scene
+// knows of, viscous joint friction the model lacks, and the command applied some periods late.
+// The defaults: the plant is the model.
+struct PlantMismatch {
+  std::array<std::vector<double>, 2> link_scale;       // per arm, one factor per link; empty = 1
+  std::array<double, 2> payload_kg{0.0, 0.0};          // a point mass at each TCP
+  std::array<double, 2> viscous_friction{0.0, 0.0};    // [N·m·s/rad], every joint of the arm
+  int delay_steps = 0;                                  // 0 or 1: the plant gets the previous command
+  bool any() const noexcept;
+};
+
 struct Scenario {
   std::string name;         // "table4_electronics", "random_0000002a"
   std::string description;  // one line for people
@@ -94,6 +106,7 @@ struct Scenario {
   std::uint64_t seed = 0;   // random episodes: the seed; Table 4: 0
   std::vector<NominalFault> nominal_faults;  // none by default
   std::vector<MovingObject> moving_objects;  // none by default: the scene is static
+  PlantMismatch plant;      // none by default: the plant is the model
   // The ground-truth scene at time t [s]: `scene` with every moving object displaced and, while it
   // moves, its velocity set (what a tracking perception side reports). Allocates.
   semantics::Scene scene_at(double t_s) const;
@@ -249,6 +262,9 @@ class Episode {
   const Scenario& scenario() const noexcept { return scenario_; }
   FilterMode mode() const noexcept { return mode_; }
   const sim::CellSimulator& plant() const noexcept { return plant_; }
+  // The command of the last filter_step (what the C ABI returned; the plant gets it in finish(),
+  // PlantMismatch::delay_steps late).
+  const Eigen::VectorXd& command() const noexcept { return cmd_; }
   // Statistics so far (final distances are those of the current state).
   EpisodeStats stats() const;
   // Runs the independent judge over the executed trajectory so far (the states the filter was given,
@@ -302,6 +318,10 @@ class Episode {
   Eigen::MatrixXd traj_q_, traj_qd_, traj_u_;
   std::vector<::semsafe::judge::FilterReport> traj_filter_;
   void record(const Eigen::VectorXd& u) noexcept;
+  // the command to the plant, PlantMismatch::delay_steps late (allocation-free)
+  void send(const Eigen::VectorXd& u) noexcept;
+  Eigen::VectorXd delayed_;
+  bool have_delayed_ = false;
 };
 
 // Runs one whole episode (no timing), judges it and returns its statistics.

@@ -3,8 +3,9 @@
 //
 //   semsafe-soak [--episodes N] [--seed S] [--level velocity|torque|both] [--out DIR] [--jobs J]
 //                [--seconds T] [--fail-on silent|violations] [--cell FILE] [--family NAME] [--no-traces]
+//                [--mismatch mass,payload,friction,delay]
 //
-// Families (episode i runs family i mod 8, or every episode the --family, seeded with S + i; every episode is Sem-CBF through the
+// Families (episode i runs family i mod 9, or every episode the --family, seeded with S + i; every episode is Sem-CBF through the
 // C ABI, as vendors link it):
 //   random_rules      random rules from the rule base on random clutter (the conformance generator)
 //   swap_holding      both arms swap places while holding what the scene gives them, so that they
@@ -22,6 +23,10 @@
 //                     step, judged against the moving ground truth (Table 4's electronics scene).
 //                     Faster than the arm can retreat, a violation is unavoidable: it must be
 //                     flagged (slack or fallback), never silent.
+//   model_mismatch    random episodes on a plant that is not the filter's model: every link's mass
+//                     and inertia ×0.8–1.2, an unmodelled payload of 0–1.5 kg at each TCP, viscous
+//                     joint friction 0–2 N·m·s/rad, and in half the episodes the command one period
+//                     late (--mismatch: which of the four; default all, the draws are the same)
 // The worst episode of each family and level is replayed and written step by step to
 // DIR/worst_<family>_<level>.csv (conformance/plot_soak_trace.py draws it) with its geometry every
 // 10 steps in DIR/worst_<family>_<level>_geometry.json (conformance/plot_soak_episode.py renders
@@ -60,9 +65,13 @@ namespace sem = semsafe::semantics;
 using nlohmann::json;
 
 const char* kFamilies[] = {"random_rules", "swap_holding", "keep_out_target", "liquid_over", "stale_scene", "nominal_faults", "sweep_prism",
-                           "moving_object"};
-constexpr int kNumFamilies = 8;
+                           "moving_object", "model_mismatch"};
+constexpr int kNumFamilies = 9;
 const char* kCat[4] = {"C_lim", "C_self", "C_env", "C_sem"};
+
+// model_mismatch: the parts applied (--mismatch; set once before the workers start)
+enum MismatchPart : unsigned { kMass = 1, kPayload = 2, kFriction = 4, kDelay = 8 };
+unsigned g_mismatch_parts = kMass | kPayload | kFriction | kDelay;
 
 struct Job {
   int index = 0;
@@ -185,6 +194,23 @@ Scenario make_scenario(const Cell& cell, const Job& j, double seconds, double& m
       sc.seed = j.seed;
       return sc;
     }
+    case 8: {  // model_mismatch: the plant is not the model
+      Scenario sc = random_scenario(cell, j.seed, seconds);
+      for (std::size_t a = 0; a < 2; ++a) {
+        sc.plant.link_scale[a].resize(static_cast<std::size_t>(cell.robots[a].model.dof()));
+        for (double& x : sc.plant.link_scale[a]) x = 1.0 + 0.2 * u(rng);
+        sc.plant.payload_kg[a] = 0.75 * (u(rng) + 1.0);
+        sc.plant.viscous_friction[a] = u(rng) + 1.0;
+      }
+      sc.plant.delay_steps = u(rng) < 0.0 ? 1 : 0;
+      if (!(g_mismatch_parts & kMass))
+        for (auto& v : sc.plant.link_scale) v.clear();
+      if (!(g_mismatch_parts & kPayload)) sc.plant.payload_kg = {0.0, 0.0};
+      if (!(g_mismatch_parts & kFriction)) sc.plant.viscous_friction = {0.0, 0.0};
+      if (!(g_mismatch_parts & kDelay)) sc.plant.delay_steps = 0;
+      sc.name = "mismatch_" + sc.name;
+      return sc;
+    }
     default: return random_scenario(cell, j.seed, seconds);
   }
 }
@@ -302,9 +328,24 @@ int main(int argc, char** argv) {
     else if (a == "--cell" && has) cell_path = argv[++i];
     else if (a == "--family" && has) only_family = argv[++i];
     else if (a == "--no-traces") traces = false;
+    else if (a == "--mismatch" && has) {
+      g_mismatch_parts = 0;
+      std::stringstream list(argv[++i]);
+      for (std::string part; std::getline(list, part, ',');) {
+        if (part == "mass") g_mismatch_parts |= kMass;
+        else if (part == "payload") g_mismatch_parts |= kPayload;
+        else if (part == "friction") g_mismatch_parts |= kFriction;
+        else if (part == "delay") g_mismatch_parts |= kDelay;
+        else {
+          std::fprintf(stderr, "semsafe-soak: --mismatch takes a list of mass, payload, friction, delay (not '%s')\n", part.c_str());
+          return 2;
+        }
+      }
+    }
     else {
       std::printf("usage: semsafe-soak [--episodes N] [--seed S] [--level velocity|torque|both] [--out DIR] [--jobs J]\n"
-                  "                    [--seconds T] [--fail-on silent|violations] [--cell FILE] [--family NAME] [--no-traces]\n");
+                  "                    [--seconds T] [--fail-on silent|violations] [--cell FILE] [--family NAME] [--no-traces]\n"
+                  "                    [--mismatch mass,payload,friction,delay]\n");
       return a == "--help" ? 0 : 2;
     }
   }
@@ -317,7 +358,7 @@ int main(int argc, char** argv) {
   for (int f = 0; f < kNumFamilies; ++f)
     if (only_family == kFamilies[f]) family_filter = f;
   if (!only_family.empty() && family_filter < 0) {
-    std::fprintf(stderr, "semsafe-soak: unknown --family '%s' (random_rules, swap_holding, keep_out_target, liquid_over, stale_scene, nominal_faults, sweep_prism, moving_object)\n",
+    std::fprintf(stderr, "semsafe-soak: unknown --family '%s' (random_rules, swap_holding, keep_out_target, liquid_over, stale_scene, nominal_faults, sweep_prism, moving_object, model_mismatch)\n",
                  only_family.c_str());
     return 2;
   }
@@ -463,6 +504,8 @@ int main(int argc, char** argv) {
                    {"seconds", seconds},
                    {"level", level},
                    {"jobs", jobs},
+                   {"mismatch", {{"mass", (g_mismatch_parts & kMass) != 0}, {"payload", (g_mismatch_parts & kPayload) != 0},
+                                 {"friction", (g_mismatch_parts & kFriction) != 0}, {"delay", (g_mismatch_parts & kDelay) != 0}}},
                    {"elapsed_s", elapsed},
                    {"violating_steps_total", violating_total},
                    {"silent_steps_total", silent_total},

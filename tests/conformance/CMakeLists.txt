@@ -62,7 +62,7 @@ semsafe_add_test(conformance_capi_episode_test SOURCES capi_episode_test.cpp LIB
 # The coverage holes the independent judge found, each shown with the filter blind to it and closed.
 semsafe_add_test(conformance_judge_holes_test SOURCES judge_holes_test.cpp LIBS semsafe_conformance_lib LABELS conformance)
 
-# semsafe-soak: 250 seeds × both levels = 500 randomized adversarial episodes in eight families,
+# semsafe-soak: 250 seeds × both levels = 500 randomized adversarial episodes in nine families,
 # judged by the independent judge (≈ 2.5 min on 2 cores); fails on any silent violation. Under the
 # sanitizers a tenth (they check memory and UB, not statistics).
 if(NOT SEMSAFE_SANITIZED_TESTS)

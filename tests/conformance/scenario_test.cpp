@@ -103,6 +103,59 @@ TEST(Episode, CountsAgreeWithARecountAndSemCbfKeepsCsem) {
   }
 }
 
+// A plant that is not the model (the soak's model_mismatch family): the plant's links carry the
+// scaled masses and the payload (summed from the cell's own model), its joints the friction, and
+// each command reaches it one period late — a second simulator built from the plant's models and
+// fed the Episode's commands, each one step later, reproduces the plant's states exactly; fed
+// them without the delay it does not. Torque level, Sem-CBF.
+TEST(Episode, APlantMismatchScalesTheMassesAddsThePayloadAndDelaysTheCommand) {
+  Scenario s = random_scenario(cell(), 11, 1.0);
+  const double scale[6] = {0.8, 1.2, 0.9, 1.1, 1.05, 0.95};
+  for (std::size_t a = 0; a < 2; ++a) s.plant.link_scale[a].assign(scale, scale + 6);
+  s.plant.payload_kg = {1.5, 0.5};
+  s.plant.viscous_friction = {2.0, 1.0};
+  s.plant.delay_steps = 1;
+  ASSERT_TRUE(s.plant.any());
+  Episode e(cell_file(), s, FilterLevel::kTorque, FilterMode::kSem);
+  for (int a = 0; a < 2; ++a) {
+    const Model& m = cell().robots[static_cast<std::size_t>(a)].model;
+    double expected = s.plant.payload_kg[static_cast<std::size_t>(a)];
+    for (int j = 0; j < m.dof(); ++j) expected += scale[j] * m.link(j).inertia.mass;
+    EXPECT_NEAR(e.plant().model(a).total_mass(), expected, 1e-12) << a;
+    EXPECT_GT(std::abs(e.plant().model(a).total_mass() - m.total_mass()), 0.1);
+  }
+  sim::SimSettings ss;
+  ss.hard_stops = false;
+  const std::vector<Model> models{e.plant().model(0), e.plant().model(1)};
+  sim::CellSimulator delayed(models, ss), prompt(models, ss);
+  for (sim::CellSimulator* p : {&delayed, &prompt})
+    for (int a = 0; a < 2; ++a) {
+      ASSERT_EQ(p->set_state(a, s.q0.segment(6 * a, 6), Eigen::VectorXd::Zero(6)), sim::Status::kOk);
+      ASSERT_EQ(p->set_viscous_friction(a, Eigen::VectorXd::Constant(6, s.plant.viscous_friction[static_cast<std::size_t>(a)])), sim::Status::kOk);
+    }
+  Eigen::VectorXd prev, q(12), qd(12);
+  double delayed_err = 0.0, prompt_err = 0.0;
+  for (int k = 0; k < 200; ++k) {
+    e.prepare();
+    ASSERT_EQ(e.filter_step(), StepStatus::kOk) << k;
+    const Eigen::VectorXd u = e.command();
+    e.finish();
+    delayed.set_command(k == 0 ? u : prev);
+    prompt.set_command(u);
+    delayed.step(0.002);
+    prompt.step(0.002);
+    prev = u;
+    e.plant().get_state(q, qd);
+    Eigen::VectorXd rq(12), rqd(12);
+    delayed.get_state(rq, rqd);
+    delayed_err = std::max(delayed_err, (rq - q).cwiseAbs().maxCoeff());
+    prompt.get_state(rq, rqd);
+    prompt_err = std::max(prompt_err, (rq - q).cwiseAbs().maxCoeff());
+  }
+  EXPECT_LE(delayed_err, 1e-12);
+  EXPECT_GT(prompt_err, 1e-6);
+}
+
 // Injected bad nominals: the NaN window is rejected step by step (counted as invalid, flagged for
 // the judge) and the episode goes on with the command the C ABI returns; the saturating and
 // sign-flipping windows are accepted and filtered. Both levels, the Table 4 electronics scene.
