@@ -615,6 +615,34 @@ TEST_P(BothLevels, StepAllocatesNothing) {
   EXPECT_EQ(scope.allocations(), 0u);
 }
 
+// The adversary of the closed-loop torque tests: gravity compensation plus a PD pull towards a
+// target posture saturated at the torque limits (it pushes through the other arm, the table and
+// the obstacles); the caller re-targets it.
+struct TorqueAdversary {
+  std::vector<std::unique_ptr<Data>> dd;
+  TorqueAdversary() {
+    for (const auto& r : cell().robots) dd.push_back(std::make_unique<Data>(r.model));
+  }
+  void command(const Eigen::VectorXd& q, const Eigen::VectorXd& qd, const Eigen::VectorXd& target, Eigen::VectorXd& u) {
+    for (int a = 0, o = 0; a < 2; ++a, o += 6) {
+      const Model& m = cell().robots[static_cast<std::size_t>(a)].model;
+      u.segment(o, 6) = gravity(m, *dd[static_cast<std::size_t>(a)], q.segment(o, 6)) +
+                        m.torque_max().cwiseProduct((2.0 * (target.segment(o, 6) - q.segment(o, 6)) - 0.5 * qd.segment(o, 6)).cwiseMax(-1.0).cwiseMin(1.0));
+    }
+  }
+};
+
+// A random start posture with 2 cm of clearance to the arms and the environment (the filter's own
+// h at rest): the draw in q0, and whether it qualifies.
+bool safe_start(CellFilter& f, std::mt19937& rng, Eigen::VectorXd& q0) {
+  q0 = semsafe::testing::random_config(f, rng);
+  Eigen::VectorXd cmd(f.dof());
+  const Eigen::VectorXd zero = Eigen::VectorXd::Zero(f.dof());
+  f.step(q0, zero, Nominal{}, cmd);
+  const auto& d = f.diagnostics();
+  return d.status == StepStatus::kOk && d.h_min[1] >= 0.02 && d.h_min[2] >= 0.02;
+}
+
 // Forward invariance: from random safe starts, adversarial nominal commands drive each arm to a
 // random target posture (through the other arm, the table and the obstacles) for 10 s; every
 // barrier stays non-negative in closed loop.
@@ -637,12 +665,10 @@ TEST_P(BothLevels, ForwardInvarianceUnderAdversarialNominal) {
   double min_h[kNumBarrierCategories] = {1e9, 1e9, 1e9, 1e9};
   int episodes = 0, modified_steps = 0, slack_steps = 0, fallback_steps = 0;
   double max_tau_ratio = 0.0, max_qd_ratio = 0.0;
-  Nominal probe;
+  TorqueAdversary adversary;
+  Eigen::VectorXd q0;
   for (int e = 0; episodes < starts && e < 20 * starts; ++e) {
-    const Eigen::VectorXd q0 = semsafe::testing::random_config(f, rng);
-    f.step(q0, zero, probe, cmd);
-    const auto& d0 = f.diagnostics();
-    if (d0.status != StepStatus::kOk || d0.h_min[1] < 0.02 || d0.h_min[2] < 0.02) continue;  // not a safe start
+    if (!safe_start(f, rng, q0)) continue;
     ++episodes;
     Eigen::VectorXd target = semsafe::testing::random_config(f, rng);
     plant.q = q0;
@@ -650,22 +676,10 @@ TEST_P(BothLevels, ForwardInvarianceUnderAdversarialNominal) {
     Nominal nom;
     nom.source = Nominal::Source::kJointCommand;
     nom.joint_command = zero;
-    std::vector<std::unique_ptr<Data>> dd;
-    for (const auto& r : cell().robots) dd.push_back(std::make_unique<Data>(r.model));
     for (int k = 0; k < steps; ++k) {
       if (k > 0 && k % retarget == 0) target = semsafe::testing::random_config(f, rng);
-      if (level == FilterLevel::kVelocity) {
-        nom.joint_command = 3.0 * (target - plant.q);  // aggressive, saturating
-      } else {
-        int o = 0;
-        for (std::size_t a = 0; a < cell().robots.size(); ++a) {
-          const Model& m = cell().robots[a].model;
-          const Eigen::VectorXd g = gravity(m, *dd[a], plant.q.segment(o, 6));
-          nom.joint_command.segment(o, 6) = g + m.torque_max().cwiseProduct(
-                                                    (2.0 * (target.segment(o, 6) - plant.q.segment(o, 6)) - 0.5 * plant.qd.segment(o, 6)).cwiseMax(-1.0).cwiseMin(1.0));
-          o += 6;
-        }
-      }
+      if (level == FilterLevel::kVelocity) nom.joint_command = 3.0 * (target - plant.q);  // aggressive, saturating
+      else adversary.command(plant.q, plant.qd, target, nom.joint_command);
       ASSERT_EQ(f.step(plant.q, plant.qd, nom, cmd), StepStatus::kOk) << "episode " << episodes << " step " << k;
       const auto& d = f.diagnostics();
       for (int c = 0; c < kNumBarrierCategories; ++c) min_h[c] = std::min(min_h[c], d.h_min[static_cast<std::size_t>(c)]);
@@ -718,17 +732,12 @@ TEST(TorqueFilter, TheBrakingFallbackSlowsEveryJointWithinItsLimits) {
 #else
   const int starts = 40, steps = 2000;
 #endif
-  Eigen::VectorXd cmd(f.dof()), zero = Eigen::VectorXd::Zero(f.dof());
-  Nominal probe;
+  Eigen::VectorXd cmd(f.dof()), zero = Eigen::VectorXd::Zero(f.dof()), q0;
   int episodes = 0, fallback = 0;
   double over_position = 0.0, over_speed = 0.0, min_h[4] = {1e9, 1e9, 1e9, 1e9};
-  std::vector<std::unique_ptr<Data>> dd;
-  for (const auto& r : cell().robots) dd.push_back(std::make_unique<Data>(r.model));
+  TorqueAdversary adversary;
   for (int e = 0; episodes < starts && e < 20 * starts; ++e) {
-    const Eigen::VectorXd q0 = semsafe::testing::random_config(f, rng);
-    f.step(q0, zero, probe, cmd);
-    const auto& d0 = f.diagnostics();
-    if (d0.status != StepStatus::kOk || d0.h_min[1] < 0.02 || d0.h_min[2] < 0.02) continue;  // not a safe start
+    if (!safe_start(f, rng, q0)) continue;
     ++episodes;
     Eigen::VectorXd target = semsafe::testing::random_config(f, rng);
     plant.q = q0;
@@ -738,14 +747,7 @@ TEST(TorqueFilter, TheBrakingFallbackSlowsEveryJointWithinItsLimits) {
     nom.joint_command = zero;
     for (int k = 0; k < steps; ++k) {
       if (k > 0 && k % 1000 == 0) target = semsafe::testing::random_config(f, rng);
-      int o = 0;
-      for (std::size_t a = 0; a < cell().robots.size(); ++a) {
-        const Model& m = cell().robots[a].model;
-        const Eigen::VectorXd g = gravity(m, *dd[a], plant.q.segment(o, 6));
-        nom.joint_command.segment(o, 6) = g + m.torque_max().cwiseProduct(
-                                                  (2.0 * (target.segment(o, 6) - plant.q.segment(o, 6)) - 0.5 * plant.qd.segment(o, 6)).cwiseMax(-1.0).cwiseMin(1.0));
-        o += 6;
-      }
+      adversary.command(plant.q, plant.qd, target, nom.joint_command);
       ASSERT_EQ(f.step(plant.q, plant.qd, nom, cmd), StepStatus::kOk);
       const auto& d = f.diagnostics();
       fallback += d.outcome == FilterOutcome::kFallback;
@@ -783,17 +785,14 @@ TEST(TorqueFilter, SlackRetryKeepsTheJointLimitRowsHard) {
   // forward-invariance seed, needs 18 episodes: 10 s here, minutes under the sanitizers); with the
   // C_lim rows softened this seed fails with a C_lim row residual of −0.19.
   std::mt19937 rng(14);
-  Eigen::VectorXd cmd(f.dof()), zero = Eigen::VectorXd::Zero(f.dof());
-  std::vector<std::unique_ptr<Data>> dd;
-  for (const auto& r : cell().robots) dd.push_back(std::make_unique<Data>(r.model));
-  Nominal probe, nom;
+  Eigen::VectorXd cmd(f.dof()), zero = Eigen::VectorXd::Zero(f.dof()), q0;
+  TorqueAdversary adversary;
+  Nominal nom;
   nom.source = Nominal::Source::kJointCommand;
   int slack_steps = 0, episodes = 0;
   double worst_lim_row = 0.0, min_pos_margin = 1e9, max_qd_ratio = 0.0, max_tau_ratio = 0.0;
   for (int e = 0; slack_steps < 5 && e < 400; ++e) {
-    const Eigen::VectorXd q0 = semsafe::testing::random_config(f, rng);
-    f.step(q0, zero, probe, cmd);
-    if (f.diagnostics().h_min[1] < 0.02 || f.diagnostics().h_min[2] < 0.02) continue;
+    if (!safe_start(f, rng, q0)) continue;
     ++episodes;
     Eigen::VectorXd target = semsafe::testing::random_config(f, rng);
     plant.q = q0;
@@ -801,11 +800,7 @@ TEST(TorqueFilter, SlackRetryKeepsTheJointLimitRowsHard) {
     nom.joint_command = zero;
     for (int k = 0; k < 5000 && slack_steps < 5; ++k) {
       if (k > 0 && k % 1000 == 0) target = semsafe::testing::random_config(f, rng);
-      for (int a = 0, o = 0; a < 2; ++a, o += 6) {
-        const Model& m = cell().robots[static_cast<std::size_t>(a)].model;
-        nom.joint_command.segment(o, 6) = gravity(m, *dd[static_cast<std::size_t>(a)], plant.q.segment(o, 6)) +
-            m.torque_max().cwiseProduct((2.0 * (target.segment(o, 6) - plant.q.segment(o, 6)) - 0.5 * plant.qd.segment(o, 6)).cwiseMax(-1.0).cwiseMin(1.0));
-      }
+      adversary.command(plant.q, plant.qd, target, nom.joint_command);
       ASSERT_EQ(f.step(plant.q, plant.qd, nom, cmd), StepStatus::kOk);
       if (f.diagnostics().outcome == FilterOutcome::kSlack) {
         ++slack_steps;
