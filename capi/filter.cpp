@@ -123,6 +123,15 @@ semsafe::FilterSettings convert(const semsafe_filter_settings_t& in) {
   if (SEMSAFE_HAS_FIELD(semsafe_filter_settings_t, size, brake_damping)) s.brake_damping = in.brake_damping;
   if (SEMSAFE_HAS_FIELD(semsafe_filter_settings_t, size, step_budget_s)) s.step_budget_s = in.step_budget_s;
   if (SEMSAFE_HAS_FIELD(semsafe_filter_settings_t, size, qp_work_budget)) s.qp_work_budget = in.qp_work_budget;
+  if (SEMSAFE_HAS_FIELD(semsafe_filter_settings_t, size, model_viscous_friction)) {
+    s.model_mass_error = in.model_mass_error;
+    s.model_payload_kg = in.model_payload_kg;
+    s.model_viscous_friction = in.model_viscous_friction;
+  }
+  if (SEMSAFE_HAS_FIELD(semsafe_filter_settings_t, size, model_observer_residual)) {
+    s.model_observer_time_s = in.model_observer_time_s;
+    s.model_observer_residual = in.model_observer_residual;
+  }
   if (in.max_obstacles > 4096 || in.max_moving_obstacles > 4096)
     fail(SEMSAFE_ERR_INVALID_ARGUMENT, "settings.max_obstacles / max_moving_obstacles must be in [0, 4096]");
   try {
@@ -171,6 +180,11 @@ semsafe_filter_settings_t to_c(const semsafe::FilterSettings& s, std::size_t max
   out.brake_damping = s.brake_damping;
   out.step_budget_s = s.step_budget_s;
   out.qp_work_budget = s.qp_work_budget;
+  out.model_mass_error = s.model_mass_error;
+  out.model_payload_kg = s.model_payload_kg;
+  out.model_viscous_friction = s.model_viscous_friction;
+  out.model_observer_time_s = s.model_observer_time_s;
+  out.model_observer_residual = s.model_observer_residual;
   return out;
 }
 

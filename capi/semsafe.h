@@ -273,6 +273,16 @@ typedef struct semsafe_filter_settings_t {
                                         fallback (outcome FALLBACK, budget_exhausted) */
   int32_t qp_work_budget;            /* QP work budget of one step: active-set changes over the hard solve and the soft retries
                                         together ([1, 10⁷]; default 1000; fixed at creation) */
+  /* --- appended in 0.1 --- */
+  /* Torque level: the declared error of the dynamic model (all 0, the default: the plant is the model). Every torque
+     row then holds for the worst joint-acceleration error the declaration allows at the state (the robustness margin,
+     docs/model-error.md). */
+  double model_mass_error;           /* every link's mass and inertia within 1 ± this of the model's ([0, 0.5]) */
+  double model_payload_kg;           /* an unmodelled point payload at each TCP of up to this mass [kg] ([0, 100]) */
+  double model_viscous_friction;     /* unmodelled viscous joint friction up to this per joint [N·m·s/rad] ([0, 100]) */
+  double model_observer_time_s;      /* with a declared error: the disturbance observer's time constant [s] ([0, 1]; default
+                                        0.01; 0 = none, the rows keep the whole declared bound as their margin) */
+  double model_observer_residual;    /* with the observer: the fraction of the declared bound the margin keeps ([0, 1]; default 0) */
 } semsafe_filter_settings_t;
 /* Fills the defaults of the C++ FilterSettings (and struct_size). NULL is ignored. [rt] */
 SEMSAFE_API void semsafe_filter_settings_default(semsafe_filter_settings_t* settings);

@@ -135,6 +135,11 @@ semsafe_filter_settings_t to_c_settings(const FilterSettings& s, const Environme
   c.brake_damping = s.brake_damping;
   c.step_budget_s = s.step_budget_s;
   c.qp_work_budget = s.qp_work_budget;
+  c.model_mass_error = s.model_mass_error;
+  c.model_payload_kg = s.model_payload_kg;
+  c.model_viscous_friction = s.model_viscous_friction;
+  c.model_observer_time_s = s.model_observer_time_s;
+  c.model_observer_residual = s.model_observer_residual;
   return c;
 }
 

@@ -26,7 +26,10 @@
 //   model_mismatch    random episodes on a plant that is not the filter's model: every link's mass
 //                     and inertia ×0.8–1.2, an unmodelled payload of 0–1.5 kg at each TCP, viscous
 //                     joint friction 0–2 N·m·s/rad, and in half the episodes the command one period
-//                     late (--mismatch: which of the four; default all, the draws are the same)
+//                     late (--mismatch: which of the four; default all, the draws are the same).
+//                     The filter is told the bounds (--model-error declared, the default; none:
+//                     told nothing) and runs its disturbance observer (--observer T, default
+//                     0.01 s; 0 = none) with a margin of --residual R × the bound (default 0)
 // The worst episode of each family and level is replayed and written step by step to
 // DIR/worst_<family>_<level>.csv (conformance/plot_soak_trace.py draws it) with its geometry every
 // 10 steps in DIR/worst_<family>_<level>_geometry.json (conformance/plot_soak_episode.py renders
@@ -72,6 +75,26 @@ const char* kCat[4] = {"C_lim", "C_self", "C_env", "C_sem"};
 // model_mismatch: the parts applied (--mismatch; set once before the workers start)
 enum MismatchPart : unsigned { kMass = 1, kPayload = 2, kFriction = 4, kDelay = 8 };
 unsigned g_mismatch_parts = kMass | kPayload | kFriction | kDelay;
+// model_mismatch: whether the filter is told the family's bounds of the parts applied
+// (--model-error declared|none)
+bool g_declare_model_error = true;
+double g_observer_time_s = FilterSettings{}.model_observer_time_s;  // --observer T (0: none)
+double g_observer_residual = FilterSettings{}.model_observer_residual;  // --residual R
+// The family's bounds: masses ×(1 ± 0.2), payload ≤ 1.5 kg, viscous friction ≤ 2 N·m·s/rad.
+constexpr double kMismatchMass = 0.2, kMismatchPayloadKg = 1.5, kMismatchViscous = 2.0;
+
+// The filter's settings of a job: the defaults, plus the declared model error of model_mismatch.
+FilterSettings job_settings(int family) {
+  FilterSettings s;
+  if (family == 8 && g_declare_model_error) {
+    if (g_mismatch_parts & kMass) s.model_mass_error = kMismatchMass;
+    if (g_mismatch_parts & kPayload) s.model_payload_kg = kMismatchPayloadKg;
+    if (g_mismatch_parts & kFriction) s.model_viscous_friction = kMismatchViscous;
+    s.model_observer_time_s = g_observer_time_s;
+    s.model_observer_residual = g_observer_residual;
+  }
+  return s;
+}
 
 struct Job {
   int index = 0;
@@ -198,9 +221,9 @@ Scenario make_scenario(const Cell& cell, const Job& j, double seconds, double& m
       Scenario sc = random_scenario(cell, j.seed, seconds);
       for (std::size_t a = 0; a < 2; ++a) {
         sc.plant.link_scale[a].resize(static_cast<std::size_t>(cell.robots[a].model.dof()));
-        for (double& x : sc.plant.link_scale[a]) x = 1.0 + 0.2 * u(rng);
-        sc.plant.payload_kg[a] = 0.75 * (u(rng) + 1.0);
-        sc.plant.viscous_friction[a] = u(rng) + 1.0;
+        for (double& x : sc.plant.link_scale[a]) x = 1.0 + kMismatchMass * u(rng);
+        sc.plant.payload_kg[a] = 0.5 * kMismatchPayloadKg * (u(rng) + 1.0);
+        sc.plant.viscous_friction[a] = 0.5 * kMismatchViscous * (u(rng) + 1.0);
       }
       sc.plant.delay_steps = u(rng) < 0.0 ? 1 : 0;
       if (!(g_mismatch_parts & kMass))
@@ -254,7 +277,7 @@ Outcome run_job(const CellFile& cf, const Job& j, double seconds, std::ostream* 
     double max_age = 1e9;
     const Scenario sc = make_scenario(cf.cell(), j, seconds, max_age);
     o.name = sc.name;
-    Episode e(cf, sc, j.level, FilterMode::kSem, max_age, FilterSettings{}, /*simulated_clock=*/true);
+    Episode e(cf, sc, j.level, FilterMode::kSem, max_age, job_settings(j.family), /*simulated_clock=*/true);
     const bool moving = !sc.moving_objects.empty();
     if (frames) {  // the episode images: the static scene once, then a frame every 10 steps
       (*frames)["name"] = sc.name;
@@ -328,6 +351,16 @@ int main(int argc, char** argv) {
     else if (a == "--cell" && has) cell_path = argv[++i];
     else if (a == "--family" && has) only_family = argv[++i];
     else if (a == "--no-traces") traces = false;
+    else if (a == "--model-error" && has) {
+      const std::string v = argv[++i];
+      if (v != "declared" && v != "none") {
+        std::fprintf(stderr, "semsafe-soak: --model-error takes declared or none (not '%s')\n", v.c_str());
+        return 2;
+      }
+      g_declare_model_error = v == "declared";
+    }
+    else if (a == "--observer" && has) g_observer_time_s = std::atof(argv[++i]);
+    else if (a == "--residual" && has) g_observer_residual = std::atof(argv[++i]);
     else if (a == "--mismatch" && has) {
       g_mismatch_parts = 0;
       std::stringstream list(argv[++i]);
@@ -345,7 +378,8 @@ int main(int argc, char** argv) {
     else {
       std::printf("usage: semsafe-soak [--episodes N] [--seed S] [--level velocity|torque|both] [--out DIR] [--jobs J]\n"
                   "                    [--seconds T] [--fail-on silent|violations] [--cell FILE] [--family NAME] [--no-traces]\n"
-                  "                    [--mismatch mass,payload,friction,delay]\n");
+                  "                    [--mismatch mass,payload,friction,delay] [--model-error declared|none]\n"
+                  "                    [--observer T] [--residual R]\n");
       return a == "--help" ? 0 : 2;
     }
   }
@@ -506,6 +540,12 @@ int main(int argc, char** argv) {
                    {"jobs", jobs},
                    {"mismatch", {{"mass", (g_mismatch_parts & kMass) != 0}, {"payload", (g_mismatch_parts & kPayload) != 0},
                                  {"friction", (g_mismatch_parts & kFriction) != 0}, {"delay", (g_mismatch_parts & kDelay) != 0}}},
+                   {"model_error", [] {
+                      const FilterSettings d = job_settings(8);
+                      return json{{"declared", g_declare_model_error}, {"mass", d.model_mass_error}, {"payload_kg", d.model_payload_kg},
+                                  {"viscous_friction", d.model_viscous_friction}, {"observer_time_s", d.model_observer_time_s},
+                                  {"residual", d.model_observer_residual}};
+                    }()},
                    {"elapsed_s", elapsed},
                    {"violating_steps_total", violating_total},
                    {"silent_steps_total", silent_total},

@@ -239,6 +239,11 @@ class CellFilter {
   const Diagnostics& diagnostics() const noexcept;
   const InputCheck& input_check() const noexcept;           // of the last step
   const Eigen::VectorXd& last_safe_command() const noexcept;  // the last command an accepted step returned
+  // Torque level with a declared model error and model_observer_time_s > 0: the disturbance
+  // torque the observer estimates (the plant's torque the model does not explain, clamped to the
+  // declared bound), per joint, as of the last step whose command was sent; zero otherwise.
+  // `out` has dof() entries (other sizes: nothing is written).
+  void disturbance_estimate(Eigen::Ref<Eigen::VectorXd> out) const noexcept;
   const RowSet& rows() const noexcept;
   const std::string& row_name(int row) const noexcept;  // valid after a step for 0 ≤ row < rows
   const Eigen::VectorXd& nominal_command() const noexcept;  // u_nom of the last step

@@ -29,6 +29,59 @@ void update_twists(ArmContext& a) noexcept {
   }
 }
 
+// The declared model error as a bound on the plant's torque error, per joint, into a.err_w
+// (BarrierParams::model_*). From M'q̈' + n' + f = Γ and M q̈ + n = Γ (q̈ the model's acceleration):
+//   M' (q̈' − q̈) = −(ΔM q̈ + Δn + f) =: −v,
+// so the plant moves as the model would under the torque Γ − v (with M' in place of M). w bounds
+// |v| joint by joint at the state:
+//   every link's mass and inertia scaled by 1 ± ε: ε (Σ_i |g_i| + |c| + |M| |q̈|), g_i the gravity
+//     torque of link i alone (links that pull in opposite directions do not cancel), c the
+//     Coriolis and centrifugal part of n, q̈ the model's acceleration under the previous command;
+//   a point payload m_p at the TCP: m_p |J_vᵀ (J_v q̈ + J̇_v q̇ − g⃗)| (its weight and its inertia);
+//   viscous friction b: b |q̇|.
+// A torque row A Γ ≥ b then holds on every such plant when A Γ ≥ b + Σ_c |A_c| w_c (the worst
+// torque error in the box, first order in M' − M: the rows' M⁻¹ stands for M'⁻¹).
+void model_error_bound(ArmContext& a, const BarrierParams& p, const Eigen::Ref<const Eigen::VectorXd>& qd) noexcept {
+  const double eps = p.model_mass_error, mp = p.model_payload_kg, b = p.model_viscous_friction;
+  a.model_error = eps > 0.0 || mp > 0.0 || b > 0.0;
+  a.err_w.setZero();
+  if (!a.model_error) return;
+  const Data& d = *a.data;
+  const Vec3& gv = a.model->gravity();
+  const Vec3 a_tcp = a.J.topRows<3>() * a.qdd0 +
+                     point_bias_acceleration(*a.model, d, a.tcp_link, d.frame[static_cast<std::size_t>(a.tcp)].translation()).head<3>() - gv;
+  for (int k = 0; k < a.dof; ++k) {
+    const auto K = static_cast<std::size_t>(k);
+    double g_abs = 0.0, g_signed = 0.0;
+    for (int i = k; i < a.dof; ++i) {
+      if (a.link_mask(k, i) == 0.0) continue;
+      const double t = a.model->compiled(i).mass * d.axis[K].cross(d.com[static_cast<std::size_t>(i)] - d.p[K]).dot(gv);
+      g_abs += std::abs(t);
+      g_signed -= t;  // the torque that holds link i against gravity
+    }
+    double inertial = 0.0;
+    for (int c = 0; c < a.dof; ++c) inertial += std::abs(d.M(k, c)) * std::abs(a.qdd0[c]);
+    const double w = eps * (g_abs + std::abs(d.nle[k] - g_signed) + inertial) + mp * std::abs(a.J.col(k).head<3>().dot(a_tcp)) + b * std::abs(qd[k]);
+    a.err_w[k] = std::isfinite(w) ? w : 0.0;
+  }
+}
+
+// One observer step: the torque that explains the measured change of q̇ over the last period
+// under the command held over it, low-passed and clamped to the declared bound a.err_w.
+void observe_disturbance(ArmContext& a, const BarrierParams& p, const Eigen::Ref<const Eigen::VectorXd>& qd, bool have_command,
+                         double period_s) noexcept {
+  a.dist = a.dist_kept;
+  if (!have_command || !a.obs_valid || !(period_s > 0.0)) return;
+  const Data& d = *a.data;
+  const double beta = -std::expm1(-period_s / p.model_observer_time_s);
+  a.tmp = (qd - a.obs_qd) / period_s;  // measured q̈
+  for (int k = 0; k < a.dof; ++k) {
+    const double raw = a.u0[k] - d.nle[k] - d.M.row(k).dot(a.tmp);
+    const double est = a.dist_kept[k] + beta * (raw - a.dist_kept[k]);
+    a.dist[k] = std::isfinite(est) ? std::clamp(est, -a.err_w[k], a.err_w[k]) : a.dist_kept[k];
+  }
+}
+
 Vec3 capsule_center(const geometry::Capsule& c) noexcept { return 0.5 * (c.a + c.b); }
 double capsule_bound(const geometry::Capsule& c) noexcept { return 0.5 * (c.b - c.a).norm() + c.radius; }
 
@@ -49,7 +102,7 @@ BarrierContext::BarrierContext(const Cell& cell, FilterLevel level) : cell_(&cel
     a.Minv = Eigen::MatrixXd::Zero(a.dof, a.dof);
     a.zwT = Eigen::MatrixXd::Zero(a.dof, 6);
     a.link_mask = Eigen::MatrixXd::Zero(a.dof, a.dof);
-    a.qdd_corr = a.q1 = a.qd1 = a.u0 = a.qdd0 = Eigen::VectorXd::Zero(a.dof);
+    a.qdd_corr = a.q1 = a.qd1 = a.u0 = a.qdd0 = a.err_w = a.dist = a.dist_kept = a.obs_qd = a.tmp = Eigen::VectorXd::Zero(a.dof);
     a.Jplus = Eigen::MatrixXd::Zero(a.dof, 6);
     a.wgrad = Eigen::VectorXd::Zero(a.dof);
     if (a.dof > 64) throw Error(ErrorCode::kCapacity, "filter: an arm has more than 64 joints");
@@ -92,6 +145,19 @@ void BarrierContext::set_environment(Environment e) {
   }
 }
 
+void BarrierContext::commit_observer() noexcept {
+  if (!q || !qd) return;
+  for (ArmContext& a : arms) {
+    a.dist_kept = a.dist;
+    a.obs_qd = qd->segment(a.offset, a.dof);
+    a.obs_valid = true;
+  }
+}
+
+void BarrierContext::forget_observer() noexcept {
+  for (ArmContext& a : arms) a.obs_valid = false;
+}
+
 void BarrierContext::update(const Eigen::VectorXd& q_in, const Eigen::VectorXd& qd_in, const Eigen::VectorXd* previous_command,
                             double period_s_in, bool sampled_data_correction) noexcept {
   q = &q_in;
@@ -119,9 +185,21 @@ void BarrierContext::update(const Eigen::VectorXd& q_in, const Eigen::VectorXd& 
     else a.u0 = d.nle;  // first step: assume gravity/bias compensation
     a.qd1 = a.u0 - d.nle;
     a.qdd0.noalias() = a.Minv * a.qd1;  // q̈(t)
+    a.dist.setZero();
+    if (params) {
+      model_error_bound(a, *params, qda);
+      if (a.model_error && params->model_observer_time_s > 0.0) observe_disturbance(a, *params, qda, previous_command != nullptr, period_s);
+      if (a.model_error) {  // the estimate enters n (every row, the prediction below) and the margin shrinks to the residual
+        d.nle += a.dist;
+        a.qd1 = a.u0 - d.nle;
+        a.qdd0.noalias() = a.Minv * a.qd1;
+        if (params->model_observer_time_s > 0.0) a.err_w *= params->model_observer_residual;
+      }
+    }
     a.q1 = qa + period_s * qda + 0.5 * period_s * period_s * a.qdd0;
     a.qd1 = qda + period_s * a.qdd0;
-    const Eigen::VectorXd& qdd1 = forward_dynamics(*a.model, *a.ahead, a.q1, a.qd1, a.u0);
+    a.tmp = a.u0 - a.dist;
+    const Eigen::VectorXd& qdd1 = forward_dynamics(*a.model, *a.ahead, a.q1, a.qd1, a.tmp);
     a.qdd_corr = 0.5 * (qdd1 - a.qdd0);
     if (!a.qdd_corr.allFinite() || !sampled_data_correction) a.qdd_corr.setZero();
   }

@@ -110,7 +110,8 @@ double manipulability(ArmContext& a, const Data& d, const Matrix6Xd& J, const Ve
       if (r < 0) return {RowTerms::State::kFailed};
       // sign · (M⁻¹(Γ − nle))_j ≥ −γ h
       rows.A.row(r).segment(a.offset, a.dof).noalias() = sign * a.Minv.row(sp.joint);
-      rows.b[r] = -k.gamma * h + sign * (a.Minv.row(sp.joint).dot(a.data->nle) - a.qdd_corr[sp.joint]);
+      rows.b[r] = -k.gamma * h + sign * (a.Minv.row(sp.joint).dot(a.data->nle) - a.qdd_corr[sp.joint]) +
+                  a.robust_term(a.Minv.data() + sp.joint, a.Minv.outerStride());
       return {RowTerms::State::kWritten};
     }
     case RowKind::kTaskForce: {

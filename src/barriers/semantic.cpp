@@ -119,7 +119,7 @@ void SemanticRowBuilder::speed_rows(const BarrierContext& ctx, int arm_index, st
         rhs -= acc * a.data->nle[c];
         rhs += g[c] * a.qdd_corr[c];
       }
-      rows.b[row] = rhs;
+      rows.b[row] = rhs + a.robust_term(rows.A.data() + a.offset * rows.A.outerStride() + row, rows.A.outerStride());
     }
   }
 }

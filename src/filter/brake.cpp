@@ -129,6 +129,7 @@ void CellFilter::Impl::count_rejection() noexcept {
 
 StepStatus CellFilter::Impl::reject(const double* q, const double* qd, Eigen::Ref<Eigen::VectorXd> cmd) noexcept {
   if (cmd.size() == n) brake(q, qd, cmd);
+  ctx.forget_observer();  // the next step's q̇ difference spans a period this step did not command
   count_rejection();
   diag.braking = true;
   diag.status = StepStatus::kInvalidInput;

@@ -20,6 +20,7 @@ constexpr double kInf = std::numeric_limits<double>::infinity();
 CellFilter::Impl::Impl(const Cell& c, FilterLevel lv, FilterSettings st, Environment e)
     : cell(c), s(st), layout(cell), n(layout.dof()), ctx(cell, lv), hard(1, 0), soft(1, 0) {
   validate_settings(s);
+  ctx.params = &s;  // the declared model error, read at every step (settings() may change it)
   for (const barriers::ArmContext& a : ctx.arms) {
     ArmNominal w;
     w.Pblock = w.Nv = w.S = Eigen::MatrixXd::Zero(a.dof, a.dof);
@@ -114,6 +115,7 @@ StepStatus CellFilter::Impl::step(const Eigen::Ref<const Eigen::VectorXd>& q_in,
     return reject(q.data(), qd.data(), cmd);
   }
   last_safe = cmd;
+  ctx.commit_observer();
   have_command = have_command || rows_ok;
   if (braking) braked(q, qd, cmd);
   else accepted(q, qd, cmd);
@@ -204,6 +206,10 @@ const Diagnostics& CellFilter::diagnostics() const noexcept { return impl_->diag
 const InputCheck& CellFilter::input_check() const noexcept { return impl_->check; }
 const Eigen::VectorXd& CellFilter::last_safe_command() const noexcept { return impl_->last_safe; }
 const RowSet& CellFilter::rows() const noexcept { return impl_->out.rows(); }
+void CellFilter::disturbance_estimate(Eigen::Ref<Eigen::VectorXd> out) const noexcept {
+  if (out.size() != impl_->n) return;
+  for (const barriers::ArmContext& a : impl_->ctx.arms) out.segment(a.offset, a.dof) = a.dist_kept;
+}
 const std::string& CellFilter::row_name(int row) const noexcept {
   if (row < 0 || row >= impl_->out.rows().size) return impl_->empty_name;
   return impl_->out.name(row);

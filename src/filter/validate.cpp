@@ -133,6 +133,11 @@ void validate_settings(const FilterSettings& s) {
       {"recovery_gain", s.recovery_gain, 1.0, 100.0, false},
       {"brake_damping", s.brake_damping, 0.0, 1e3, false},
       {"step_budget_s", s.step_budget_s, 0.0, 1.0, false},
+      {"model_mass_error", s.model_mass_error, 0.0, 0.5, false},
+      {"model_payload_kg", s.model_payload_kg, 0.0, 100.0, false},
+      {"model_viscous_friction", s.model_viscous_friction, 0.0, 100.0, false},
+      {"model_observer_time_s", s.model_observer_time_s, 0.0, 1.0, false},
+      {"model_observer_residual", s.model_observer_residual, 0.0, 1.0, false},
   };
   auto check = [](const std::string& name, double v, double lo, double hi, bool lo_open) {
     if (std::isnan(v) || (std::isinf(v) && v != hi)) throw Error(ErrorCode::kNotFinite, "settings." + name + " is not finite");

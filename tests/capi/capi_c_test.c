@@ -1533,6 +1533,26 @@ static void test_runtime_settings(const semsafe_cell_t* cell, const char* models
   CHECK_STATUS(semsafe_filter_update_settings(f, &got), SEMSAFE_ERR_INVALID_ARGUMENT);
   CHECK(strstr(semsafe_filter_last_error(f), "settings.soft_rho = 1e-300 is outside its range [0.001, 1e+12]") != NULL);
   got.soft_rho = s.soft_rho;
+  /* the declared model error: defaults (none, observer 10 ms), a change that round-trips, ranges */
+  CHECK(s.model_mass_error == 0.0 && s.model_payload_kg == 0.0 && s.model_viscous_friction == 0.0);
+  CHECK(s.model_observer_time_s == 0.01 && s.model_observer_residual == 0.0);
+  got.model_payload_kg = 1.5;
+  CHECK_STATUS(semsafe_filter_update_settings(f, &got), SEMSAFE_OK);
+  {
+    semsafe_filter_settings_t back;
+    back.struct_size = sizeof back;
+    CHECK_STATUS(semsafe_filter_get_settings(f, &back), SEMSAFE_OK);
+    CHECK(back.model_payload_kg == 1.5);
+  }
+  got.model_mass_error = 0.6;
+  CHECK_STATUS(semsafe_filter_update_settings(f, &got), SEMSAFE_ERR_INVALID_ARGUMENT);
+  CHECK(strstr(semsafe_filter_last_error(f), "settings.model_mass_error = 0.6 is outside its range [0, 0.5]") != NULL);
+  got.model_mass_error = 0.0;
+  got.model_observer_residual = -0.1;
+  CHECK_STATUS(semsafe_filter_update_settings(f, &got), SEMSAFE_ERR_INVALID_ARGUMENT);
+  got.model_observer_residual = 0.0;
+  got.model_payload_kg = 0.0;
+  CHECK_STATUS(semsafe_filter_update_settings(f, &got), SEMSAFE_OK);
   CHECK_STATUS(semsafe_filter_update_settings(f, NULL), SEMSAFE_ERR_NULL_ARGUMENT);
   CHECK_STATUS(semsafe_filter_update_settings(NULL, &got), SEMSAFE_ERR_NULL_ARGUMENT);
   got.struct_size = 8;

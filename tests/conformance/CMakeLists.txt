@@ -73,6 +73,12 @@ endif()
 add_test(NAME soak_judged COMMAND $<TARGET_FILE:semsafe-soak> --episodes ${_soak_seeds} --level both --seed 1 --jobs 2
                                   --out ${_out}/soak --fail-on silent)
 set_tests_properties(soak_judged PROPERTIES LABELS "conformance;soak" TIMEOUT 1800 COST 300)  # the longest: started first
+# A plant that is not the model (masses ×0.8–1.2, 0–1.5 kg payload, friction, delay) at the torque
+# level with the model error declared to the filter (its disturbance observer and margin): the
+# judge must find no violation at all.
+add_test(NAME soak_model_mismatch_torque COMMAND $<TARGET_FILE:semsafe-soak> --family model_mismatch --seed 40000 --episodes 20
+                                  --level torque --jobs 2 --no-traces --out ${_out}/soak_model_mismatch --fail-on violations)
+set_tests_properties(soak_model_mismatch_torque PROPERTIES LABELS "conformance;soak" TIMEOUT 600 COST 40)
 # Regression episodes the soak found, each judged with --fail-on violations: the UR5e's jug carried
 # over a cup the UR10e holds (the rule's region moves with the other arm: 338 silent steps, 10 cm
 # into the prism, before the region rows followed the holder).

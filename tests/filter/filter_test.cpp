@@ -592,6 +592,10 @@ TEST_P(BothLevels, StepAllocatesNothing) {
   ASSERT_TRUE(semsafe::testing::interposer_active());
   FilterSettings s;
   s.manipulability_min = 0.01;  // the optional singularity rows too
+  s.model_mass_error = 0.2;      // torque level: the model-error bound, observer and margin too
+  s.model_payload_kg = 1.5;
+  s.model_viscous_friction = 2.0;
+  s.model_observer_residual = 0.05;
   CellFilter f(cell(), GetParam(), s, semsafe::testing::cell_environment());
   Eigen::VectorXd q = home(f), qd = Eigen::VectorXd::Constant(f.dof(), 0.1), cmd(f.dof());
   Nominal nom;
@@ -721,6 +725,157 @@ TEST_P(BothLevels, ForwardInvarianceUnderAdversarialNominal) {
 // base joint 1.60 rad/s past its speed limit (5.39 with a budget of 25). The adversarial nominal
 // of the forward-invariance test with a QP work budget of 30 active-set changes, so that thousands
 // of constrained steps brake; judged on the plant (the simulator's joint speeds and positions).
+// A plant that is not the model, built the way the soak builds one: every link's mass and
+// rotational inertia scaled, a point payload merged into the TCP's link.
+Model perturbed_model(const Model& m, const std::vector<double>& link_scale, double payload_kg) {
+  ModelDescription d = m.description();
+  for (std::size_t j = 0; j < link_scale.size(); ++j) {
+    d.links[j].inertia.mass *= link_scale[j];
+    d.links[j].inertia.rotational *= link_scale[j];
+  }
+  const FrameSpec& f = m.frames()[static_cast<std::size_t>(m.require_frame("tcp"))];
+  Inertia point;
+  point.mass = payload_kg;
+  point.com = f.placement.translation();
+  Inertia& link = d.links[static_cast<std::size_t>(f.link)].inertia;
+  link = link.combined(point);
+  return Model(std::move(d));
+}
+
+// The declared model error's margin: for plants drawn inside the declaration (masses ×0.8–1.2, a
+// payload of 0–1.5 kg at each TCP, viscous friction 0–2 N·m·s/rad), every torque row's ḧ on the
+// plant, G q̈', stays above what the row enforces on the model, i.e. G (q̈' − q̈) ≥ −margin with
+// margin = b_declared − b_exact and G = A M the row's coefficients on q̈. The plant's q̈' is the
+// forward dynamics of the perturbed model under the same torque, minus the friction.
+TEST(TorqueFilter, TheModelErrorMarginCoversThePlantsAccelerationError) {
+  std::mt19937 rng(4242);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  FilterSettings exact = exact_row_settings();
+  FilterSettings declared = exact;
+  declared.model_mass_error = 0.2;
+  declared.model_payload_kg = 1.5;
+  declared.model_viscous_friction = 2.0;
+  declared.model_observer_time_s = 0.0;  // the whole declared bound as the margin
+  const Environment env = semsafe::testing::cell_environment();
+  int checked = 0;
+  double worst_ratio = 0.0, tightest = 0.0;  // max of −G e / margin (must stay ≤ 1), and of |G e| / margin
+  for (int trial = 0; trial < 40; ++trial) {
+    CellFilter f0(cell(), FilterLevel::kTorque, exact, env), f1(cell(), FilterLevel::kTorque, declared, env);
+    Eigen::VectorXd q, qd, tau, cmd(f0.dof());
+    random_state(f0, rng, q, qd, tau);
+    // the first step's command Γ is the second step's "previous command": the margin is computed
+    // for the model's acceleration under Γ, which the plant is then driven with
+    Nominal nom;
+    nom.source = Nominal::Source::kJointCommand;
+    nom.joint_command = tau;
+    for (int a = 0; a < 2; ++a) {
+      const Model& m = cell().robots[static_cast<std::size_t>(a)].model;
+      Data d(m);
+      nom.joint_command.segment(6 * a, 6) += nonlinear_effects(m, d, q.segment(6 * a, 6), qd.segment(6 * a, 6));
+    }
+    ASSERT_EQ(f1.step(q, qd, nom, cmd), StepStatus::kOk);
+    const Eigen::VectorXd gamma = cmd;
+    ASSERT_EQ(f1.step(q, qd, nom, cmd), StepStatus::kOk);
+    ASSERT_EQ(f0.step(q, qd, nom, cmd), StepStatus::kOk);
+    const RowSet& R0 = f0.rows();
+    const RowSet& R1 = f1.rows();
+    ASSERT_EQ(R0.size, R1.size);
+    Eigen::VectorXd e(f0.dof());
+    Eigen::MatrixXd M = Eigen::MatrixXd::Zero(f0.dof(), f0.dof());
+    for (int a = 0; a < 2; ++a) {
+      const Model& m = cell().robots[static_cast<std::size_t>(a)].model;
+      std::vector<double> scale(m.description().links.size());
+      for (double& x : scale) x = 1.0 + 0.2 * u(rng);
+      const Model plant = perturbed_model(m, scale, 0.75 * (u(rng) + 1.0));
+      const double viscous = u(rng) + 1.0;
+      Data dm(m), dp(plant);
+      const auto qa = q.segment(6 * a, 6), qda = qd.segment(6 * a, 6);
+      const Eigen::VectorXd g = gamma.segment(6 * a, 6);
+      const Eigen::VectorXd qdd_model = forward_dynamics(m, dm, qa, qda, g);
+      const Eigen::VectorXd qdd_plant = forward_dynamics(plant, dp, qa, qda, g - viscous * qda);
+      e.segment(6 * a, 6) = qdd_plant - qdd_model;
+      M.block(6 * a, 6 * a, 6, 6) = crba(m, dm, qa);
+    }
+    for (int r = 0; r < R0.size; ++r) {
+      if (R0.b[r] == -std::numeric_limits<double>::infinity()) continue;
+      const std::string& name = f0.row_name(r);
+      ASSERT_EQ(name, f1.row_name(r));
+      ASSERT_LT((R0.A.row(r) - R1.A.row(r)).cwiseAbs().maxCoeff(), 1e-12) << name;  // the margin moves b only
+      const double margin = R1.b[r] - R0.b[r];
+      ASSERT_GE(margin, 0.0) << name;
+      // q̈ coefficients: the joint-velocity rows are A = ±M⁻¹ rows as well
+      const double Ge = (R0.A.row(r) * M).dot(e);
+      if (margin <= 0.0) {
+        EXPECT_EQ(Ge, 0.0) << name;
+        continue;
+      }
+      EXPECT_GE(Ge, -margin * (1.0 + 1e-9)) << name << " trial " << trial;
+      worst_ratio = std::max(worst_ratio, -Ge / margin);
+      tightest = std::max(tightest, std::abs(Ge) / margin);
+      ++checked;
+    }
+  }
+  EXPECT_GT(checked, 1000);
+  EXPECT_LE(worst_ratio, 1.0);
+  EXPECT_GT(tightest, 0.2);  // the margin is not vacuous: some plant uses a fifth of it or more
+  std::printf("rows checked %d, worst use of the margin %.3f, largest |G e| / margin %.3f\n", checked, worst_ratio, tightest);
+}
+
+// The disturbance observer against the plant's own dynamics: a 1.5 kg payload the model does not
+// know at each TCP, a model gravity-compensation nominal, the plant integrated from the perturbed
+// model. After 0.1 s (ten observer time constants) the estimate matches the torque the model does
+// not explain, Γ − n(q, q̇) − M q̈' with q̈' the plant's forward dynamics, within 10 % of its size,
+// and stays within the declared bound.
+TEST(TorqueFilter, TheDisturbanceObserverFindsAnUnmodelledPayload) {
+  FilterSettings s;
+  s.model_payload_kg = 2.0;
+  s.model_observer_time_s = 0.01;
+  s.model_observer_residual = 0.0;
+  CellFilter f(cell(), FilterLevel::kTorque, s, semsafe::testing::cell_environment());
+  std::vector<Model> plant;
+  for (int a = 0; a < 2; ++a) {
+    const Model& m = cell().robots[static_cast<std::size_t>(a)].model;
+    plant.push_back(perturbed_model(m, std::vector<double>(m.description().links.size(), 1.0), 1.5));
+  }
+  Eigen::VectorXd q = home(f), qd = Eigen::VectorXd::Zero(f.dof()), cmd(f.dof()), est(f.dof()), truth(f.dof());
+  Nominal nom;
+  nom.source = Nominal::Source::kJointCommand;
+  nom.joint_command = Eigen::VectorXd::Zero(f.dof());
+  const double dt = s.period_s;
+  for (int k = 0; k < 50; ++k) {
+    for (int a = 0; a < 2; ++a) {
+      Data d(cell().robots[static_cast<std::size_t>(a)].model);
+      nom.joint_command.segment(6 * a, 6) = nonlinear_effects(cell().robots[static_cast<std::size_t>(a)].model, d, q.segment(6 * a, 6), qd.segment(6 * a, 6));
+    }
+    ASSERT_EQ(f.step(q, qd, nom, cmd), StepStatus::kOk);
+    for (int a = 0; a < 2; ++a) {  // the plant: semi-implicit Euler on the perturbed model
+      Data dp(plant[static_cast<std::size_t>(a)]);
+      const Eigen::VectorXd qdd = forward_dynamics(plant[static_cast<std::size_t>(a)], dp, q.segment(6 * a, 6), qd.segment(6 * a, 6), cmd.segment(6 * a, 6));
+      qd.segment(6 * a, 6) += dt * qdd;
+      q.segment(6 * a, 6) += dt * qd.segment(6 * a, 6);
+    }
+  }
+  f.disturbance_estimate(est);
+  for (int a = 0; a < 2; ++a) {  // what the model does not explain at the last step's state and command
+    const Model& m = cell().robots[static_cast<std::size_t>(a)].model;
+    Data dm(m), dp(plant[static_cast<std::size_t>(a)]);
+    const auto qa = q.segment(6 * a, 6), qda = qd.segment(6 * a, 6);
+    const Eigen::VectorXd qdd = forward_dynamics(plant[static_cast<std::size_t>(a)], dp, qa, qda, cmd.segment(6 * a, 6));
+    const Eigen::MatrixXd M = crba(m, dm, qa);
+    truth.segment(6 * a, 6) = cmd.segment(6 * a, 6) - nonlinear_effects(m, dm, qa, qda) - M * qdd;
+  }
+  EXPECT_GT(truth.cwiseAbs().maxCoeff(), 5.0);  // a 1.5 kg payload on a UR arm: several N·m at the shoulder
+  EXPECT_LT((est - truth).cwiseAbs().maxCoeff(), 0.1 * truth.cwiseAbs().maxCoeff()) << "estimate\n" << est.transpose() << "\ntruth\n" << truth.transpose();
+  // without an observer the estimate is zero
+  FilterSettings s0 = s;
+  s0.model_observer_time_s = 0.0;
+  CellFilter g(cell(), FilterLevel::kTorque, s0, semsafe::testing::cell_environment());
+  ASSERT_EQ(g.step(q, qd, nom, cmd), StepStatus::kOk);
+  ASSERT_EQ(g.step(q, qd, nom, cmd), StepStatus::kOk);
+  g.disturbance_estimate(est);
+  EXPECT_EQ(est.cwiseAbs().maxCoeff(), 0.0);
+}
+
 TEST(TorqueFilter, TheBrakingFallbackSlowsEveryJointWithinItsLimits) {
   FilterSettings s;
   s.qp_work_budget = 30;

@@ -57,7 +57,11 @@ class FilterSettings(Structure):
                 # appended in 0.1
                 ("protective_stop_after", c_int32), ("brake_damping", c_double),
                 # appended in 0.1
-                ("step_budget_s", c_double), ("qp_work_budget", c_int32)]
+                ("step_budget_s", c_double), ("qp_work_budget", c_int32),
+                # appended in 0.1
+                ("model_mass_error", c_double), ("model_payload_kg", c_double),
+                ("model_viscous_friction", c_double), ("model_observer_time_s", c_double),
+                ("model_observer_residual", c_double)]
 
 
 class Obstacle(Structure):

@@ -8,6 +8,7 @@
 // Set-up (constructor, set_environment) allocates and may throw semsafe::Error; update() is
 // noexcept and allocation-free.
 #include <Eigen/Core>
+#include <cmath>
 #include <memory>
 #include <vector>
 
@@ -32,8 +33,24 @@ struct ArmContext {
                                 // column-major, so each Plücker component is contiguous over the joints
   Eigen::MatrixXd link_mask;    // dof×dof, column i: 1 for the joints that move link i, else 0
   Eigen::VectorXd qdd_corr;     // torque level: ½(q̈(t+T) − q̈(t)) under the previous command
+  // torque level: per joint, a bound on the plant's torque error from the declared model error
+  // (BarrierParams::model_*; all zero when none is declared). Every torque row A Γ ≥ b adds
+  // Σ_c |A_c| w_c to its bound (ArmContext::robust_term).
+  Eigen::VectorXd err_w;
+  bool model_error = false;     // err_w is not all zero
+  // torque level, a declared model error and an observer time: the disturbance torque estimate
+  // d̂ (added to nle in every row), the last committed one and the q̇ it was committed with
+  Eigen::VectorXd dist, dist_kept, obs_qd;
+  bool obs_valid = false;
+  // Σ_c |A_c| w_c for a row's torque coefficients A on this arm (dof of them, stride apart)
+  double robust_term(const double* A, std::ptrdiff_t stride = 1) const noexcept {
+    double t = 0.0;
+    if (!model_error) return t;
+    for (int c = 0; c < dof; ++c) t += std::abs(A[c * stride]) * err_w[c];
+    return t;
+  }
   // scratch of update() and of the manipulability row
-  Eigen::VectorXd q1, qd1, u0, qdd0;
+  Eigen::VectorXd q1, qd1, u0, qdd0, tmp;
   Eigen::MatrixXd Jplus;        // J⁺ = Jᵀ (J Jᵀ)⁻¹ (dof×6)
   Eigen::VectorXd wgrad;        // ∂w/∂q (dof)
 };
@@ -59,6 +76,12 @@ class BarrierContext {
   void update(const Eigen::VectorXd& q, const Eigen::VectorXd& qd, const Eigen::VectorXd* previous_command, double period_s,
               bool sampled_data_correction) noexcept;
 
+  // The disturbance observer (torque level, BarrierParams::model_observer_time_s > 0): commit()
+  // keeps this step's estimate and q̇ once its command has been sent; forget() after a step whose
+  // command did not come from update() (the next finite difference would span a wrong period).
+  void commit_observer() noexcept;
+  void forget_observer() noexcept;
+
   FilterLevel level() const noexcept { return level_; }
   const Cell& cell() const noexcept { return *cell_; }
   int dof() const noexcept { return n_; }
@@ -74,6 +97,8 @@ class BarrierContext {
   const Eigen::VectorXd* q = nullptr;    // the state of the last update()
   const Eigen::VectorXd* qd = nullptr;
   double period_s = 0.0;                 // the control period of the last update() [s]
+  // The filter's parameters (read by update() for the declared model error; nullptr: none).
+  const BarrierParams* params = nullptr;
 
  private:
   void update_bodies(std::vector<geometry::Capsule>& out, bool ahead) noexcept;

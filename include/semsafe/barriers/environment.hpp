@@ -105,6 +105,25 @@ struct BarrierParams {
   // simulator: 1 / velocity_bandwidth_rad_s). Every velocity-level row bounds the velocity such a
   // loop reaches by the end of the period, α u + (1 − α) q̇, α = 1 − exp(−period_s / this).
   double velocity_tracking_time_s = 0.0;
+  // Torque level: the declared error of the dynamic model every torque row assumes (all 0: the
+  // plant is the model). The plant M'q̈' + n' + f = Γ may differ from the model M q̈ + n = Γ by
+  // every link's mass and rotational inertia scaled within 1 ± model_mass_error ([0, 0.5]), an
+  // unmodelled point payload of up to model_payload_kg at each TCP ([0, 100] kg) and viscous joint
+  // friction of up to model_viscous_friction N·m·s/rad per joint ([0, 100]). From the identity
+  // q̈' − q̈ = −M⁻¹(ΔM q̈' + Δn + f) each step bounds |q̈' − q̈| per joint (δ = |M⁻¹| w, w the
+  // worst torque error the declaration allows at the state, src/filter/README.md), and every
+  // torque row G q̈ ≥ b holds for that worst error: G q̈ ≥ b + Σ |G_k| δ_k.
+  double model_mass_error = 0.0;
+  double model_payload_kg = 0.0;
+  double model_viscous_friction = 0.0;
+  // With a declared model error: the time constant of the disturbance observer [s] ([0, 1]; 0 =
+  // none: the rows keep the whole declared bound as their margin). Each step it explains the
+  // measured change of q̇ over the last period by a torque, d = Γ_prev − n − M (q̇ − q̇_prev)/T,
+  // low-passes it with this time constant, clamps it to the declared bound and adds it to n in
+  // every torque row; the margin is then model_observer_residual × the declared bound ([0, 1]).
+  // docs/model-error.md has the soak's figures for the choices.
+  double model_observer_time_s = 0.01;
+  double model_observer_residual = 0.0;
   // UR-style reduced mode switch (operator or safety input): when true every arm uses the scene's
   // reduced limit set.
   bool reduced_mode = false;

@@ -110,6 +110,12 @@ pub struct semsafe_filter_settings_t {
     // appended in 0.1
     pub step_budget_s: c_double,
     pub qp_work_budget: i32,
+    // appended in 0.1
+    pub model_mass_error: c_double,
+    pub model_payload_kg: c_double,
+    pub model_viscous_friction: c_double,
+    pub model_observer_time_s: c_double,
+    pub model_observer_residual: c_double,
 }
 
 #[repr(C)]
