@@ -64,6 +64,8 @@ struct Snapshot {
   double period_mean_us = 0.0, period_max_us = 0.0;
   std::uint64_t deadline_misses = 0, stale_cycles = 0, safe_stops = 0;
   std::array<std::uint64_t, 4> outcomes{};
+  bool protective_stop = false;
+  std::uint64_t protective_stops = 0, protective_stop_resets = 0;
 };
 
 }  // namespace
@@ -81,7 +83,8 @@ std::string ControlSummary::to_json() const {
     << ", \"sem_violation_cycles\": " << sem_violation_cycles << ", \"h_sem_min_fresh\": "
     << (std::isfinite(h_sem_min_fresh) ? h_sem_min_fresh : 1e9) << ", \"outcomes\": [" << outcome_counts[0] << ", " << outcome_counts[1]
     << ", " << outcome_counts[2] << ", " << outcome_counts[3] << "], \"invalid_steps\": " << invalid_steps
-    << ", \"link_down_cycles\": " << link_down_cycles << ", \"safe_stops\": " << safe_stops << ", \"reconnects\": [";
+    << ", \"link_down_cycles\": " << link_down_cycles << ", \"safe_stops\": " << safe_stops << ", \"protective_stops\": " << protective_stops
+    << ", \"protective_stop_resets\": " << protective_stop_resets << ", \"reconnects\": [";
   for (std::size_t i = 0; i < reconnects.size(); ++i) s << (i ? ", " : "") << reconnects[i];
   s << "], \"rejected_packets\": [";
   for (std::size_t i = 0; i < rejected_packets.size(); ++i) s << (i ? ", " : "") << rejected_packets[i];
@@ -153,7 +156,8 @@ struct ControlNode::Impl {
     Nominal nominal;
     nominal.targets.resize(static_cast<std::size_t>(narms));
     std::array<bool, kMaxA> ok{};
-    bool all_ok_before = true;
+    bool all_ok_before = true, latched_before = false;
+    std::uint64_t reset_seen = 0;  // the largest protective-stop reset serial seen in a command
     const std::int64_t period_ns = static_cast<std::int64_t>(std::llround(period_s * 1e9));
     const std::int64_t start_ns = mono_ns();
     const std::int64_t end_ns = opt.run_seconds > 0 ? start_ns + static_cast<std::int64_t>(opt.run_seconds * 1e9) : std::numeric_limits<std::int64_t>::max();
@@ -223,6 +227,16 @@ struct ControlNode::Impl {
               t.rotation = T.linear();
             }
           }
+          // an explicit reset request (a serial not seen before) clears a latched protective stop
+          std::uint64_t req = 0;
+          for (int a = 0; a < narms; ++a) req = std::max(req, cs.arm[static_cast<std::size_t>(a)].reset_serial);
+          if (req > reset_seen) {
+            reset_seen = req;
+            if (filter.protective_stop()) {
+              filter.reset_protective_stop();
+              ++rt.protective_stop_resets;
+            }
+          }
         }
         const std::int64_t t0 = mono_ns();
         const StepStatus st = filter.step(q, qd, nominal, cmd);
@@ -250,6 +264,12 @@ struct ControlNode::Impl {
         local.outcome = static_cast<std::uint8_t>(dg.outcome);
         local.stale = dg.scene_stale;
         local.scene_sequence = dg.scene_sequence;
+        const bool latched = filter.protective_stop();
+        if (latched && !latched_before) ++rt.protective_stops;
+        latched_before = latched;
+        local.protective_stop = latched;
+        local.protective_stops = rt.protective_stops;
+        local.protective_stop_resets = rt.protective_stop_resets;
         local.rows = dg.rows;
         local.active_rows = dg.active_rows;
         local.semantic_rows = dg.semantic_rows;
@@ -401,6 +421,9 @@ struct ControlNode::Impl {
     st.arm_reconnects = {na, na, rec.data(), false};
     st.arm_rejected_packets = {na, na, rej.data(), false};
     st.safe_stops = static_cast<std::uint32_t>(s.safe_stops);
+    st.protective_stop = s.protective_stop;
+    st.protective_stops = s.protective_stops;
+    st.protective_stop_resets = s.protective_stop_resets;
     dds_write(status_writer, &st);
   }
 

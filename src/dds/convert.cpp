@@ -367,6 +367,7 @@ void encode_command(const ArmCommand& c, CommandSample& out) {
   out.msg.serial = c.serial;
   out.msg.stamp_ns = c.stamp_ns;
   out.msg.active = c.active;
+  out.msg.reset_serial = c.reset_serial;
   out.waypoints_.clear();
   for (int i = 0; i < c.num_waypoints; ++i) {
     const Waypoint& w = c.waypoints[static_cast<std::size_t>(i)];
@@ -386,6 +387,7 @@ ArmCommand decode_command(const semsafe_msg_NominalCommand& m, int num_arms) {
   c.serial = m.serial;
   c.stamp_ns = m.stamp_ns;
   c.active = m.active;
+  c.reset_serial = m.reset_serial;
   check_sequence(m.waypoints, semsafe_msg_MAX_WAYPOINTS, "command waypoints");
   if (c.active && m.waypoints._length == 0) fail(ErrorCode::kInvalidArgument, "command waypoints", "an active command needs at least one waypoint");
   double last = -1.0;

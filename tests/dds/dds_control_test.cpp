@@ -59,6 +59,27 @@ class FlakyPlant final : public ArmPlant {
   SimArmPlant inner_;
 };
 
+// A simulated arm whose sensor can be made to report NaN joint velocities from the test.
+class PoisonablePlant final : public ArmPlant {
+ public:
+  explicit PoisonablePlant(const Model& m) : inner_(m, FilterLevel::kVelocity, 0.002, home()) {}
+  int dof() const noexcept override { return 6; }
+  bool read(Eigen::Ref<Eigen::VectorXd> q, Eigen::Ref<Eigen::VectorXd> qd) noexcept override {
+    const bool ok = inner_.read(q, qd);
+    if (poison) qd.setConstant(std::numeric_limits<double>::quiet_NaN());
+    return ok;
+  }
+  bool write(const Eigen::Ref<const Eigen::VectorXd>& c) noexcept override { return inner_.write(c); }
+  void safe_stop() noexcept override { inner_.safe_stop(); }
+  bool connected() const noexcept override { return true; }
+  bool try_reconnect() override { return true; }
+  std::string describe() const override { return "simulator with a poisonable sensor"; }
+  std::atomic<bool> poison{false};
+
+ private:
+  SimArmPlant inner_;
+};
+
 struct Publisher {
   Participant p;
   dds_entity_t scene_w, command_w, joint_r;
@@ -78,10 +99,11 @@ struct Publisher {
     if (malformed) s.msg.grasps._buffer[0].arm = 9;
     ASSERT_EQ(dds_write(scene_w, &s.msg), DDS_RETCODE_OK);
   }
-  void command(int arm, const Vec3& p_tcp) {
+  void command(int arm, const Vec3& p_tcp, std::uint64_t reset_serial = 0) {
     ArmCommand c;
     c.arm = arm;
-    c.serial = 1;
+    c.serial = 1 + reset_serial;
+    c.reset_serial = reset_serial;
     c.active = true;
     c.num_waypoints = 1;
     c.waypoints[0].tcp.linear() = Eigen::Vector3d(1, -1, -1).asDiagonal();
@@ -204,6 +226,60 @@ TEST(DdsControl, DroppedLinkBringsTheOtherArmToRestAndTheLoopResumes) {
   ASSERT_EQ(s.reconnects.size(), 2u);
   EXPECT_EQ(s.reconnects[0], 0u);
   EXPECT_EQ(s.reconnects[1], 1u);
+}
+
+// A sensor fault latches the filter's protective stop; the arm comes to rest and stays there after
+// the fault is gone, until a command carries a reset request; then it moves again. The latch and
+// the reset are counted in the summary.
+TEST(DdsControl, AProtectiveStopHoldsUntilACommandResetsIt) {
+  const int domain = semsafe::testing::unique_domain_id(44);
+  Publisher pub(domain);
+  auto a0 = std::make_unique<PoisonablePlant>(cell().robots[0].model);
+  PoisonablePlant* sensor = a0.get();
+  std::vector<std::unique_ptr<ArmPlant>> plants;
+  plants.push_back(std::move(a0));
+  plants.push_back(std::make_unique<SimArmPlant>(cell().robots[1].model, FilterLevel::kVelocity, 0.002, home()));
+  ControlOptions opt;
+  opt.domain_id = domain;
+  opt.realtime = false;
+  opt.environment.table = true;
+  ControlNode node(cell(), std::move(plants), opt);
+  std::atomic<bool> stop{false};
+  ControlSummary s;
+  std::thread runner([&] { s = node.run(stop); });
+  pub.scene_sample(1);
+  const Vec3 target(0.3, -0.4, 0.45);
+  pub.command(0, target);
+  auto max_speed = [&](int ms) {
+    double v = 0.0;
+    for (int i = 0; i < ms / 10; ++i) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+      v = std::max(v, pub.arm0_speed());
+    }
+    return v;
+  };
+  const double moving = max_speed(400);
+  sensor->poison = true;  // 0.2 s of NaN velocities: 100 rejected steps, the latch needs 25
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  sensor->poison = false;
+  std::this_thread::sleep_for(std::chrono::milliseconds(400));
+  const double latched = max_speed(300);  // the sensor is fine again, the stop holds
+  pub.command(0, target, /*reset_serial=*/1);
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  const double moving_again = max_speed(300);
+  pub.command(0, target, /*reset_serial=*/1);  // the same request again resets nothing
+  std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  stop = true;
+  runner.join();
+  std::printf("[control in-process] %s\n[control in-process] UR5e |qd| before the fault %.3f, latched %.2e, after the reset %.3f rad/s\n",
+              s.to_json().c_str(), moving, latched, moving_again);
+  EXPECT_GT(moving, 0.05);
+  EXPECT_GE(latched, 0.0);  // joint states kept arriving
+  EXPECT_LT(latched, 1e-3);
+  EXPECT_GT(moving_again, 0.02);
+  EXPECT_EQ(s.protective_stops, 1u);
+  EXPECT_EQ(s.protective_stop_resets, 1u);
+  EXPECT_GE(s.invalid_steps, 25u);
 }
 
 }  // namespace

@@ -167,6 +167,7 @@ TEST(DdsTypes, CommandRoundTripAndInterpolation) {
   c.serial = 42;
   c.stamp_ns = 99;
   c.active = true;
+  c.reset_serial = 7;
   c.num_waypoints = 3;
   for (int i = 0; i < 3; ++i) {
     c.waypoints[i].tcp = Iso3::Identity();
@@ -179,6 +180,7 @@ TEST(DdsTypes, CommandRoundTripAndInterpolation) {
   const ArmCommand d = decode_command(s.msg, 2);
   EXPECT_EQ(d.arm, 1);
   EXPECT_EQ(d.serial, 42u);
+  EXPECT_EQ(d.reset_serial, 7u);
   EXPECT_EQ(d.num_waypoints, 3);
   for (int i = 0; i < 3; ++i) EXPECT_LT((d.waypoints[i].tcp.matrix() - c.waypoints[i].tcp.matrix()).cwiseAbs().maxCoeff(), 1e-12);
   // halfway between waypoints 0 and 1: position halfway, rotation 0.25 rad about z (closed form)

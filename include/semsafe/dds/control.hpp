@@ -23,6 +23,9 @@
 //   an arm's link drops: every other arm gets safe_stop() each cycle, the dropped arm is
 //   reconnected by the supervisor; the filter resumes once every arm reads again.
 //   malformed scene / command sample: rejected and counted; the loop is unaffected.
+//   a state the filter rejects (NaN, impossible velocity): the filter's braking command; after
+//   protective_stop_after consecutive rejections its protective stop latches (FilterStatus
+//   .protective_stop) and holds until a command carries a reset_serial larger than any seen.
 #include <atomic>
 #include <cstdint>
 #include <functional>
@@ -77,6 +80,9 @@ struct ControlSummary {
   std::uint64_t outcome_counts[4] = {0, 0, 0, 0};
   std::uint64_t invalid_steps = 0;
   std::uint64_t link_down_cycles = 0, safe_stops = 0;
+  // the filter's protective stop (consecutive rejected steps, e.g. a sensor fault): times it
+  // latched, and reset requests applied (NominalCommand.reset_serial)
+  std::uint64_t protective_stops = 0, protective_stop_resets = 0;
   std::vector<std::uint64_t> reconnects, rejected_packets;
   bool realtime_granted = false;
   std::string realtime_note;

@@ -88,6 +88,7 @@ struct ArmCommand {
   bool active = false;
   int num_waypoints = 0;
   std::array<Waypoint, kMaxWaypoints> waypoints{};
+  std::uint64_t reset_serial = 0;  // protective-stop reset request (larger than the last seen: reset once)
 
   // The set-point at `t` seconds after the command was received: linear interpolation of the
   // position and slerp of the orientation between the bracketing waypoints; before the first
