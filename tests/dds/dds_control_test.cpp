@@ -167,6 +167,31 @@ TEST(DdsControl, ControlThreadAllocatesNothingThroughFreshRejectedAndStaleScenes
   EXPECT_EQ(s.sem_violation_cycles, 0u);
 }
 
+// A control node over `plants` on `domain` (table environment, no real-time request) running on
+// its own thread until finish(), which returns its summary.
+struct RunningNode {
+  ControlNode node;
+  std::atomic<bool> stop{false};
+  ControlSummary summary;
+  std::thread runner;
+  static ControlOptions options(int domain) {
+    ControlOptions opt;
+    opt.domain_id = domain;
+    opt.realtime = false;
+    opt.environment.table = true;
+    return opt;
+  }
+  RunningNode(int domain, std::vector<std::unique_ptr<ArmPlant>> plants) : node(cell(), std::move(plants), options(domain)) {
+    runner = std::thread([this] { summary = node.run(stop); });
+  }
+  const ControlSummary& finish() {
+    stop = true;
+    if (runner.joinable()) runner.join();
+    return summary;
+  }
+  ~RunningNode() { finish(); }
+};
+
 TEST(DdsControl, DroppedLinkBringsTheOtherArmToRestAndTheLoopResumes) {
   const int domain = semsafe::testing::unique_domain_id(43);
   Publisher pub(domain);
@@ -176,14 +201,7 @@ TEST(DdsControl, DroppedLinkBringsTheOtherArmToRestAndTheLoopResumes) {
   std::vector<std::unique_ptr<ArmPlant>> plants;
   plants.push_back(std::move(a0));
   plants.push_back(std::move(a1));
-  ControlOptions opt;
-  opt.domain_id = domain;
-  opt.realtime = false;
-  opt.environment.table = true;
-  ControlNode node(cell(), std::move(plants), opt);
-  std::atomic<bool> stop{false};
-  ControlSummary s;
-  std::thread runner([&] { s = node.run(stop); });
+  RunningNode run(domain, std::move(plants));
   pub.scene_sample(1);
   pub.command(0, Vec3(0.3, -0.4, 0.45));  // a target the UR5e swings towards for a while
   double moving = 0.0;
@@ -207,8 +225,7 @@ TEST(DdsControl, DroppedLinkBringsTheOtherArmToRestAndTheLoopResumes) {
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
     moving_again = std::max(moving_again, pub.arm0_speed());
   }
-  stop = true;
-  runner.join();
+  const ControlSummary& s = run.finish();
   std::printf("[control in-process] %s\n[control in-process] UR5e |qd| before the drop %.3f, 0.6-1.0 s after it %.2e, after the reconnect %.3f rad/s\n",
               s.to_json().c_str(), moving, resting, moving_again);
   EXPECT_GT(moving, 0.05);
@@ -239,14 +256,7 @@ TEST(DdsControl, AProtectiveStopHoldsUntilACommandResetsIt) {
   std::vector<std::unique_ptr<ArmPlant>> plants;
   plants.push_back(std::move(a0));
   plants.push_back(std::make_unique<SimArmPlant>(cell().robots[1].model, FilterLevel::kVelocity, 0.002, home()));
-  ControlOptions opt;
-  opt.domain_id = domain;
-  opt.realtime = false;
-  opt.environment.table = true;
-  ControlNode node(cell(), std::move(plants), opt);
-  std::atomic<bool> stop{false};
-  ControlSummary s;
-  std::thread runner([&] { s = node.run(stop); });
+  RunningNode run(domain, std::move(plants));
   pub.scene_sample(1);
   const Vec3 target(0.3, -0.4, 0.45);
   pub.command(0, target);
@@ -269,8 +279,7 @@ TEST(DdsControl, AProtectiveStopHoldsUntilACommandResetsIt) {
   const double moving_again = max_speed(300);
   pub.command(0, target, /*reset_serial=*/1);  // the same request again resets nothing
   std::this_thread::sleep_for(std::chrono::milliseconds(100));
-  stop = true;
-  runner.join();
+  const ControlSummary& s = run.finish();
   std::printf("[control in-process] %s\n[control in-process] UR5e |qd| before the fault %.3f, latched %.2e, after the reset %.3f rad/s\n",
               s.to_json().c_str(), moving, latched, moving_again);
   EXPECT_GT(moving, 0.05);
