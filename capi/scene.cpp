@@ -446,10 +446,6 @@ semsafe_status_t semsafe_filter_attach_scene(semsafe_filter_t* f_, semsafe_scene
       fail(SEMSAFE_ERR_INVALID_ARGUMENT, "stale policy.struct_size " + num(in.struct_size) + " is smaller than the oldest layout (" +
                                              num(kStalePolicyV1) + "); fill it with semsafe_stale_policy_default()");
     check_struct_tail(in, "stale policy");
-    if (!std::isfinite(in.extra_margin_m) || !std::isfinite(in.speed_scale))
-      fail(SEMSAFE_ERR_NOT_FINITE, "stale policy: extra_margin_m / speed_scale is not finite");
-    if (in.extra_margin_m < 0) fail(SEMSAFE_ERR_INVALID_ARGUMENT, "stale policy.extra_margin_m must be >= 0");
-    if (!(in.speed_scale > 0 && in.speed_scale <= 1)) fail(SEMSAFE_ERR_INVALID_ARGUMENT, "stale policy.speed_scale must be in (0, 1]");
     if (h->attached != nullptr && h->attached != f)
       fail(SEMSAFE_ERR_WRONG_STATE, "semsafe_filter_attach_scene: the scene already feeds another filter (one reader per scene)");
     const semsafe::Cell& cell = f->filter.cell();
@@ -465,14 +461,11 @@ semsafe_status_t semsafe_filter_attach_scene(semsafe_filter_t* f_, semsafe_scene
       p.deceleration_mps2 = in.deceleration_mps2;
       p.object_speed_mps = in.object_speed_mps;
       p.margin_growth_max_m = in.margin_growth_max_m;
-      for (const double v : {in.tcp_speed_max_mps, in.elbow_speed_max_mps, in.momentum_max_kgmps})
-        if (std::isnan(v)) fail(SEMSAFE_ERR_NOT_FINITE, "stale policy: a speed or momentum limit is NaN");
-      for (const double v : {in.deceleration_mps2, in.object_speed_mps, in.margin_growth_max_m})
-        if (!std::isfinite(v)) fail(SEMSAFE_ERR_NOT_FINITE, "stale policy: deceleration_mps2 / object_speed_mps / margin_growth_max_m is not finite");
     } else if (in.struct_size > kStalePolicyV1) {
       fail(SEMSAFE_ERR_INVALID_ARGUMENT, "stale policy.struct_size " + num(in.struct_size) + " cuts a field in two (" + num(kStalePolicyV1) +
                                              " or " + num(sizeof(semsafe_stale_policy_t)) + ")");
     }
+    sem::validate(p);  // every field's range, by name (before anything changes)
     if (f->scene != nullptr && f->scene != h) f->scene->attached = nullptr;
     f->filter.attach_scene(&h->buffer, p);
     f->scene = h;

@@ -100,6 +100,12 @@ struct StalePolicy {
   double margin_growth_max_m = 0.2;
 };
 
+// Every field in its range (extra_margin_m, ramp_s, deceleration_mps2, object_speed_mps,
+// margin_growth_max_m finite and ≥ 0; speed_scale in (0, 1]; each limit > 0, +∞ = none). Throws
+// semsafe::Error naming the field: kNotFinite for NaN (or an infinity where none is allowed),
+// kInvalidArgument for a value outside its range.
+void validate(const StalePolicy& policy);
+
 // Everything the 500 Hz side reads. Sized at construction to a SceneCapacity; never resized.
 class CompiledScene {
  public:

@@ -182,15 +182,7 @@ CellFilter& CellFilter::operator=(CellFilter&&) noexcept = default;
 void CellFilter::set_environment(Environment env) { impl_->set_environment(std::move(env)); }
 
 void CellFilter::attach_scene(semantics::SceneBuffer* buffer, semantics::StalePolicy policy) {
-  const auto bad = [](const std::string& what) { throw Error(ErrorCode::kInvalidArgument, "stale policy: " + what); };
-  if (!std::isfinite(policy.extra_margin_m) || policy.extra_margin_m < 0.0) bad("extra_margin_m must be finite and >= 0");
-  if (!(policy.speed_scale > 0.0 && policy.speed_scale <= 1.0)) bad("speed_scale must be in (0, 1]");
-  if (!std::isfinite(policy.ramp_s) || policy.ramp_s < 0.0) bad("ramp_s must be finite and >= 0");
-  for (const double v : {policy.limits.tcp_speed_mps, policy.limits.elbow_speed_mps, policy.limits.momentum_kgmps})
-    if (!(v > 0.0)) bad("every limit must be > 0 (infinity: none)");
-  if (!std::isfinite(policy.object_speed_mps) || policy.object_speed_mps < 0.0) bad("object_speed_mps must be finite and >= 0");
-  if (!std::isfinite(policy.deceleration_mps2) || policy.deceleration_mps2 < 0.0) bad("deceleration_mps2 must be finite and >= 0");
-  if (!std::isfinite(policy.margin_growth_max_m) || policy.margin_growth_max_m < 0.0) bad("margin_growth_max_m must be finite and >= 0");
+  semantics::validate(policy);
   impl_->scene_buffer = buffer;
   impl_->stale_policy = policy;
   impl_->stale_steps = 0;

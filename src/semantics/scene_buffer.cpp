@@ -7,10 +7,32 @@
 #include <cstdio>
 #include <cstring>
 #include <limits>
+#include <string>
+#include <utility>
 
 #include "semsafe/error.hpp"
 
 namespace semsafe::semantics {
+
+void validate(const StalePolicy& p) {
+  const auto check = [](const char* name, double v, bool inf_ok) {
+    if (std::isnan(v) || (std::isinf(v) && !(inf_ok && v > 0.0)))
+      throw Error(ErrorCode::kNotFinite, std::string("stale policy.") + name + " is not finite");
+  };
+  const auto bad = [](const char* what) { throw Error(ErrorCode::kInvalidArgument, std::string("stale policy.") + what); };
+  for (const auto& [name, v] : {std::pair{"extra_margin_m", p.extra_margin_m}, {"ramp_s", p.ramp_s}, {"deceleration_mps2", p.deceleration_mps2},
+                                {"object_speed_mps", p.object_speed_mps}, {"margin_growth_max_m", p.margin_growth_max_m}}) {
+    check(name, v, false);
+    if (v < 0.0) bad((std::string(name) + " must be >= 0").c_str());
+  }
+  check("speed_scale", p.speed_scale, false);
+  if (!(p.speed_scale > 0.0 && p.speed_scale <= 1.0)) bad("speed_scale must be in (0, 1]");
+  for (const auto& [name, v] : {std::pair{"tcp_speed_mps", p.limits.tcp_speed_mps}, {"elbow_speed_mps", p.limits.elbow_speed_mps},
+                                {"momentum_kgmps", p.limits.momentum_kgmps}}) {
+    check(name, v, true);
+    if (!(v > 0.0)) bad((std::string(name) + " must be > 0 (infinity: none)").c_str());
+  }
+}
 
 static_assert(std::atomic<double>::is_always_lock_free, "SceneBuffer needs a lock-free atomic<double>");
 static_assert(std::atomic<std::uint32_t>::is_always_lock_free, "TripleBuffer needs a lock-free atomic<uint32_t>");
