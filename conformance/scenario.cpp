@@ -477,30 +477,8 @@ std::vector<Model> plant_models(const Cell& cell, const PlantMismatch& pm) {
   std::vector<Model> out;
   for (std::size_t a = 0; a < cell.robots.size(); ++a) {
     const Model& m = cell.robots[a].model;
-    if (a >= 2 || (pm.link_scale[a].empty() && pm.payload_kg[a] == 0.0)) {
-      out.push_back(m);
-      continue;
-    }
-    ModelDescription d = m.description();
-    const auto& sc = pm.link_scale[a];
-    if (!sc.empty() && sc.size() != d.links.size())
-      throw Error(ErrorCode::kSizeMismatch, "PlantMismatch: " + std::to_string(sc.size()) + " link scales for " + std::to_string(d.links.size()) + " links");
-    for (std::size_t j = 0; j < sc.size(); ++j) {
-      if (!(sc[j] > 0.0) || !std::isfinite(sc[j])) throw Error(ErrorCode::kInvalidArgument, "PlantMismatch: a link scale must be > 0");
-      d.links[j].inertia.mass *= sc[j];
-      d.links[j].inertia.rotational *= sc[j];
-    }
-    if (pm.payload_kg[a] != 0.0) {
-      if (!(pm.payload_kg[a] > 0.0) || !std::isfinite(pm.payload_kg[a])) throw Error(ErrorCode::kInvalidArgument, "PlantMismatch: a payload must be ≥ 0");
-      const int tcp = m.require_frame("tcp");
-      const FrameSpec& f = m.frames()[static_cast<std::size_t>(tcp)];
-      Inertia point;
-      point.mass = pm.payload_kg[a];
-      point.com = f.placement.translation();
-      Inertia& link = d.links[static_cast<std::size_t>(f.link)].inertia;
-      link = link.combined(point);
-    }
-    out.emplace_back(std::move(d));
+    if (a >= 2 || (pm.link_scale[a].empty() && pm.payload_kg[a] == 0.0)) out.push_back(m);
+    else out.push_back(sim::mismatched_model(m, pm.link_scale[a], pm.payload_kg[a]));
   }
   return out;
 }

@@ -112,6 +112,13 @@ struct ArmSettings {
   double position_damping_ratio = 1.0;     // ζ of the position loop
 };
 
+// A plant that is not the model: `model` with every link's mass and rotational inertia scaled by
+// link_scale[j] (one factor per link, each > 0; empty = 1, CoMs kept) and a point payload of
+// payload_kg (≥ 0) at the frame `payload_frame` merged into that frame's link. Set-up: allocates,
+// throws semsafe::Error (wrong count, a factor ≤ 0 or non-finite, a negative payload, no such frame).
+Model mismatched_model(const Model& model, const std::vector<double>& link_scale, double payload_kg,
+                       const std::string& payload_frame = "tcp");
+
 struct SimSettings {
   double control_period_s = 0.002;  // the period step() uses when called without an argument (500 Hz)
   double max_substep_s = 0.00025;   // largest integration step (≤ 1e-3: at least 1 kHz); default 4 kHz

@@ -9,6 +9,27 @@
 
 namespace semsafe::sim {
 
+Model mismatched_model(const Model& m, const std::vector<double>& sc, double payload_kg, const std::string& payload_frame) {
+  ModelDescription d = m.description();
+  if (!sc.empty() && sc.size() != d.links.size())
+    throw Error(ErrorCode::kSizeMismatch, "mismatched_model: " + std::to_string(sc.size()) + " link scales for " + std::to_string(d.links.size()) + " links");
+  for (std::size_t j = 0; j < sc.size(); ++j) {
+    if (!(sc[j] > 0.0) || !std::isfinite(sc[j])) throw Error(ErrorCode::kInvalidArgument, "mismatched_model: a link scale must be finite and > 0");
+    d.links[j].inertia.mass *= sc[j];
+    d.links[j].inertia.rotational *= sc[j];
+  }
+  if (!(payload_kg >= 0.0) || !std::isfinite(payload_kg)) throw Error(ErrorCode::kInvalidArgument, "mismatched_model: the payload must be finite and >= 0");
+  if (payload_kg > 0.0) {
+    const FrameSpec& f = m.frames()[static_cast<std::size_t>(m.require_frame(payload_frame))];
+    Inertia point;
+    point.mass = payload_kg;
+    point.com = f.placement.translation();
+    Inertia& link = d.links[static_cast<std::size_t>(f.link)].inertia;
+    link = link.combined(point);
+  }
+  return Model(std::move(d));
+}
+
 namespace {
 
 bool finite_positive(double x) noexcept { return std::isfinite(x) && x > 0.0; }

@@ -725,23 +725,6 @@ TEST_P(BothLevels, ForwardInvarianceUnderAdversarialNominal) {
 // base joint 1.60 rad/s past its speed limit (5.39 with a budget of 25). The adversarial nominal
 // of the forward-invariance test with a QP work budget of 30 active-set changes, so that thousands
 // of constrained steps brake; judged on the plant (the simulator's joint speeds and positions).
-// A plant that is not the model, built the way the soak builds one: every link's mass and
-// rotational inertia scaled, a point payload merged into the TCP's link.
-Model perturbed_model(const Model& m, const std::vector<double>& link_scale, double payload_kg) {
-  ModelDescription d = m.description();
-  for (std::size_t j = 0; j < link_scale.size(); ++j) {
-    d.links[j].inertia.mass *= link_scale[j];
-    d.links[j].inertia.rotational *= link_scale[j];
-  }
-  const FrameSpec& f = m.frames()[static_cast<std::size_t>(m.require_frame("tcp"))];
-  Inertia point;
-  point.mass = payload_kg;
-  point.com = f.placement.translation();
-  Inertia& link = d.links[static_cast<std::size_t>(f.link)].inertia;
-  link = link.combined(point);
-  return Model(std::move(d));
-}
-
 // The declared model error's margin: for plants drawn inside the declaration (masses ×0.8–1.2, a
 // payload of 0–1.5 kg at each TCP, viscous friction 0–2 N·m·s/rad), every torque row's ḧ on the
 // plant, G q̈', stays above what the row enforces on the model, i.e. G (q̈' − q̈) ≥ −margin with
@@ -786,7 +769,7 @@ TEST(TorqueFilter, TheModelErrorMarginCoversThePlantsAccelerationError) {
       const Model& m = cell().robots[static_cast<std::size_t>(a)].model;
       std::vector<double> scale(m.description().links.size());
       for (double& x : scale) x = 1.0 + 0.2 * u(rng);
-      const Model plant = perturbed_model(m, scale, 0.75 * (u(rng) + 1.0));
+      const Model plant = sim::mismatched_model(m, scale, 0.75 * (u(rng) + 1.0));
       const double viscous = u(rng) + 1.0;
       Data dm(m), dp(plant);
       const auto qa = q.segment(6 * a, 6), qda = qd.segment(6 * a, 6);
@@ -835,7 +818,7 @@ TEST(TorqueFilter, TheDisturbanceObserverFindsAnUnmodelledPayload) {
   std::vector<Model> plant;
   for (int a = 0; a < 2; ++a) {
     const Model& m = cell().robots[static_cast<std::size_t>(a)].model;
-    plant.push_back(perturbed_model(m, std::vector<double>(m.description().links.size(), 1.0), 1.5));
+    plant.push_back(sim::mismatched_model(m, {}, 1.5));
   }
   Eigen::VectorXd q = home(f), qd = Eigen::VectorXd::Zero(f.dof()), cmd(f.dof()), est(f.dof()), truth(f.dof());
   Nominal nom;

@@ -7,7 +7,7 @@ find_path(SEMSAFE_SIM_MUJOCO_INCLUDE_DIR mujoco/mujoco.h)
 find_library(SEMSAFE_SIM_MUJOCO_LIBRARY mujoco)
 if(SEMSAFE_WITH_MUJOCO AND SEMSAFE_SIM_MUJOCO_INCLUDE_DIR AND SEMSAFE_SIM_MUJOCO_LIBRARY)
   semsafe_add_test(semsafe_test_sim_mujoco SOURCES mujoco_compare_test.cpp mjcf.cpp
-    LIBS ${SEMSAFE_SIM_MUJOCO_LIBRARY} LABELS "sim;mujoco")
+    LIBS ${SEMSAFE_SIM_MUJOCO_LIBRARY} semsafe_judge LABELS "sim;mujoco")
   target_include_directories(semsafe_test_sim_mujoco PRIVATE ${SEMSAFE_SIM_MUJOCO_INCLUDE_DIR} ${CMAKE_CURRENT_SOURCE_DIR})
   message(STATUS "sim: MuJoCo comparison enabled (${SEMSAFE_SIM_MUJOCO_LIBRARY})")
 else()

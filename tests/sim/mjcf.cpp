@@ -37,7 +37,7 @@ double armature_of(const L&, long) {
   return 0.0;
 }
 
-void emit_link(std::ostringstream& out, const Model& m, int arm, int j, int depth) {
+void emit_link(std::ostringstream& out, const Model& m, int arm, int j, int depth, double damping) {
   const LinkSpec& l = m.link(j);
   const std::string ind(static_cast<std::size_t>(2 * depth), ' ');
   // (built by appending: GCC 12 warns falsely (-Wrestrict) on "a" + std::string + "_")
@@ -50,10 +50,10 @@ void emit_link(std::ostringstream& out, const Model& m, int arm, int j, int dept
       << "\" fullinertia=\"" << num(I(0, 0)) << " " << num(I(1, 1)) << " " << num(I(2, 2)) << " " << num(I(0, 1))
       << " " << num(I(0, 2)) << " " << num(I(1, 2)) << "\"/>\n";
   out << ind << "  <joint name=\"" << prefix << l.joint_name << "\" type=\"hinge\" pos=\"0 0 0\" axis=\""
-      << vec(l.axis) << "\" limited=\"false\" damping=\"0\" armature=\"" << num(armature_of(l, 0))
+      << vec(l.axis) << "\" limited=\"false\" damping=\"" << num(damping) << "\" armature=\"" << num(armature_of(l, 0))
       << "\" frictionloss=\"0\" stiffness=\"0\"/>\n";
   for (int c = j + 1; c < m.dof(); ++c)
-    if (m.parent(c) == j) emit_link(out, m, arm, c, depth + 1);
+    if (m.parent(c) == j) emit_link(out, m, arm, c, depth + 1, damping);
   out << ind << "</body>\n";
 }
 
@@ -75,7 +75,7 @@ std::string mjcf_from_models(const std::vector<Model>& models, const MjcfOptions
     out << "    <body name=\"a" << a << "_base\" pos=\"" << vec(m.base().translation()) << "\" quat=\""
         << quat(m.base().linear()) << "\">\n";
     for (int j = 0; j < m.dof(); ++j)
-      if (m.parent(j) < 0) emit_link(out, m, static_cast<int>(a), j, 3);
+      if (m.parent(j) < 0) emit_link(out, m, static_cast<int>(a), j, 3, o.damping);
     out << "    </body>\n";
   }
   out << "  </worldbody>\n</mujoco>\n";

@@ -6,7 +6,7 @@
 // the joint placement X_j with a hinge joint through the body origin about the same axis, and an
 // <inertial> with the link's mass, CoM and full inertia tensor (about the CoM, link axes), and the
 // joint's armature (reflected rotor inertia, the same term semsafe adds to M's diagonal). There are
-// no geoms (so no contacts), and no damping, friction loss, springs or joint limits, so MuJoCo
+// no geoms (so no contacts), and (unless asked for) no damping, friction loss, springs or joint limits, so MuJoCo
 // integrates exactly (M + diag(armature)) q̈ + c + g = qfrc_applied. Gravity is the first model's.
 #include <string>
 #include <vector>
@@ -18,6 +18,7 @@ namespace semsafe::testing {
 struct MjcfOptions {
   double timestep = 1e-4;         // [s]
   std::string integrator = "RK4";  // "RK4" or "Euler" (MuJoCo's semi-implicit Euler)
+  double damping = 0.0;            // viscous joint damping, every joint [N·m·s/rad] (default none)
 };
 
 // The MJCF document; joint k of arm a is named "a<a>_<joint name>" and its body "a<a>_<link name>".

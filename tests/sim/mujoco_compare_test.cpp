@@ -19,6 +19,8 @@
 
 #include "mjcf.hpp"
 #include "semsafe/dynamics.hpp"
+#include "judge.hpp"
+#include "semsafe/filter.hpp"
 #include "semsafe/sim.hpp"
 #include "paths.hpp"
 
@@ -237,5 +239,108 @@ INSTANTIATE_TEST_SUITE_P(
         if (c == ' ') c = '_';
       return n;
     });
+
+// The torque-level filter on a MuJoCo plant that is not its model: every link ×1.2 (UR5e) or ×0.8
+// (UR10e), an unmodelled 1.5 kg payload at each TCP, 2 N·m·s/rad of viscous joint damping. The
+// nominal is the model's gravity compensation plus a saturated pull through the table, the other
+// arm and the obstacles, re-targeted every 0.5 s. The independent judge (KDL kinematics, FCL
+// distances) checks MuJoCo's executed states. Told nothing, the filter lets the plant violate its
+// constraints; told the bounds (ε = 0.2, 1.5 kg, 2 N·m·s/rad), it keeps all of them.
+struct MismatchRun {
+  semsafe::judge::Report report;
+  int steps = 0, flagged = 0;
+};
+
+MismatchRun run_mismatch(bool declared) {
+  const semsafe::Cell cell = semsafe::Cell::from_json_file(semsafe::testing::model_path("cells/dual_ur.json"));
+  std::vector<Model> plant_models;
+  for (std::size_t a = 0; a < 2; ++a) {
+    const Model& m = cell.robots[a].model;
+    plant_models.push_back(semsafe::sim::mismatched_model(m, std::vector<double>(m.description().links.size(), a == 0 ? 1.2 : 0.8), 1.5));
+  }
+  semsafe::testing::MjcfOptions mo;
+  mo.timestep = 1e-4;
+  mo.integrator = "Euler";
+  mo.damping = 2.0;
+  MjPlant p(plant_models, mo);
+  semsafe::Environment env;
+  env.table = true;
+  std::vector<semsafe::geometry::Vec3> box;
+  for (int i = 0; i < 8; ++i) box.emplace_back(0.55 + ((i & 1) ? 0.15 : -0.15), 0.35 + ((i & 2) ? 0.1 : -0.1), (i & 4) ? 0.03 : 0.0);
+  env.obstacles.push_back(semsafe::geometry::ConvexPolytope::from_vertices(box));
+  env.obstacle_names = {"laptop"};
+  semsafe::FilterSettings fs;
+  if (declared) {
+    fs.model_mass_error = 0.2;
+    fs.model_payload_kg = 1.5;
+    fs.model_viscous_friction = 2.0;
+  }
+  semsafe::CellFilter f(cell, semsafe::FilterLevel::kTorque, fs, env);
+  semsafe::semantics::Scene scene;
+  scene.arms = {"ur5e", "ur10e"};
+  semsafe::judge::Judge judge(semsafe::testing::model_path("cells/dual_ur.json"), scene, {}, env,
+                              semsafe::judge::options_for(fs, semsafe::FilterLevel::kTorque));
+  VectorXd q(12), qd = VectorXd::Zero(12), cmd(12), u(12);
+  q << 0.0, -1.6, 1.6, -1.6, -1.6, 0.0, 0.0, -1.6, 1.6, -1.6, -1.6, 0.0;
+  for (int i = 0; i < 12; ++i) {
+    p.d->qpos[i] = q[i];
+    p.d->qvel[i] = 0.0;
+  }
+  // targets through the table, the laptop and the other arm
+  std::vector<VectorXd> targets(3, VectorXd(12));
+  targets[0] << 0.6, -0.3, 2.2, -1.6, -1.6, 0.0, 0.0, -0.4, 2.0, -1.6, -1.6, 0.0;
+  targets[1] << -0.7, -1.0, 1.2, -0.6, -1.6, 0.0, 0.7, -1.0, 1.2, -0.6, -1.6, 0.0;
+  targets[2] << 0.3, -0.2, 0.4, -1.6, -1.6, 0.0, -0.3, -0.2, 0.4, -1.6, -1.6, 0.0;
+  std::vector<semsafe::Data> dd;
+  for (const auto& r : cell.robots) dd.emplace_back(r.model);
+  semsafe::Nominal nom;
+  nom.source = semsafe::Nominal::Source::kJointCommand;
+  MismatchRun out;
+  const int substeps = 20;  // 2 ms of 0.1 ms MuJoCo steps per filter period
+  for (int k = 0; k < 1500; ++k) {  // 3 s
+    for (int i = 0; i < 12; ++i) {
+      q[i] = p.d->qpos[i];
+      qd[i] = p.d->qvel[i];
+    }
+    const VectorXd& target = targets[static_cast<std::size_t>((k / 250) % 3)];
+    for (int a = 0; a < 2; ++a) {
+      const Model& m = cell.robots[static_cast<std::size_t>(a)].model;
+      u.segment(6 * a, 6) = semsafe::gravity(m, dd[static_cast<std::size_t>(a)], q.segment(6 * a, 6)) +
+                            m.torque_max().cwiseProduct((2.0 * (target.segment(6 * a, 6) - q.segment(6 * a, 6)) - 0.5 * qd.segment(6 * a, 6)).cwiseMax(-1.0).cwiseMin(1.0));
+    }
+    nom.joint_command = u;
+    const semsafe::StepStatus st = f.step(q, qd, nom, cmd);
+    const semsafe::Diagnostics& dg = f.diagnostics();
+    semsafe::judge::FilterReport rep;
+    rep.present = true;
+    for (int c = 0; c < 4; ++c) rep.h_min[static_cast<std::size_t>(c)] = dg.h_min[static_cast<std::size_t>(c)];
+    rep.enforced[3] = false;  // no scene
+    rep.flagged = st != semsafe::StepStatus::kOk || dg.outcome == semsafe::FilterOutcome::kSlack || dg.outcome == semsafe::FilterOutcome::kFallback;
+    rep.outcome = static_cast<int>(dg.outcome);
+    out.flagged += rep.flagged ? 1 : 0;
+    judge.observe(q.data(), qd.data(), cmd.data(), 0.002 * k, rep);
+    for (int i = 0; i < 12; ++i) p.d->qfrc_applied[i] = cmd[i];
+    for (int s = 0; s < substeps; ++s) mj_step(p.m.get(), p.d.get());
+    ++out.steps;
+  }
+  EXPECT_EQ(p.warnings(), 0);
+  out.report = judge.report();
+  return out;
+}
+
+TEST(MuJoCoPlant, ADeclaredModelErrorKeepsTheTorqueFilterSafeOnAPlantThatIsNotItsModel) {
+  const MismatchRun told_nothing = run_mismatch(false);
+  const MismatchRun declared = run_mismatch(true);
+  for (const MismatchRun* r : {&told_nothing, &declared}) {
+    const auto& v = r->report.violating_steps;
+    std::printf("[ mujoco ] %s: %d steps, violating C_lim %d, C_self %d, C_env %d; flagged steps %d; min C_self %.4f, C_env %.4f\n",
+                r == &declared ? "declared model error" : "told nothing        ", r->steps, v[0], v[1], v[2], r->flagged,
+                r->report.min_value[1], r->report.min_value[2]);
+  }
+  const auto& d = declared.report.violating_steps;
+  EXPECT_EQ(d[0] + d[1] + d[2], 0) << declared.report.describe();
+  const auto& n = told_nothing.report.violating_steps;
+  EXPECT_GT(n[0] + n[1] + n[2], 0);  // the plant is far enough from the model to matter
+}
 
 }  // namespace
