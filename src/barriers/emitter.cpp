@@ -78,15 +78,14 @@ void RowEmitter::map_block(const ArmContext& a, int r, int len) noexcept {
       g[k] = col[k][i];
       rhs -= g[k] * qc[k];
     }
-    double At[kCap];
     for (int c = 0; c < dof; ++c) {
       double acc = 0.0;
       for (int k = 0; k < dof; ++k) acc += g[k] * Mi[k][c];
       col[c][i] = acc;
-      At[c] = acc;
       rhs += acc * nle[c];
     }
-    bb[i] += rhs + a.robust_term(At);
+    // the declared model error's margin (ArmContext::robust_term) on the row's torque coefficients
+    bb[i] += rhs + a.robust_term(col[0] + i, rows_.A.outerStride());
   }
 }
 

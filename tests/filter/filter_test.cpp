@@ -647,6 +647,33 @@ bool safe_start(CellFilter& f, std::mt19937& rng, Eigen::VectorXd& q0) {
   return d.status == StepStatus::kOk && d.h_min[1] >= 0.02 && d.h_min[2] >= 0.02;
 }
 
+// The closed-loop episodes of the adversarial tests: up to `max_episodes` episodes from safe
+// starts (at most `max_draws` draws), each with the plant at rest at its start, a joint-command
+// nominal (zero) and a random target posture, re-drawn every `retarget` of its `steps` steps.
+// step(episode, k, target, nom) runs one step and returns whether to go on (false ends the run).
+// Returns the episodes run.
+template <typename Step>
+int adversarial_episodes(CellFilter& f, semsafe::testing::Plant& plant, std::mt19937& rng, int max_episodes, int max_draws, int steps, int retarget,
+                         Step step) {
+  Eigen::VectorXd q0;
+  int episodes = 0;
+  for (int e = 0; episodes < max_episodes && e < max_draws; ++e) {
+    if (!safe_start(f, rng, q0)) continue;
+    ++episodes;
+    Eigen::VectorXd target = semsafe::testing::random_config(f, rng);
+    plant.q = q0;
+    plant.qd = Eigen::VectorXd::Zero(f.dof());
+    Nominal nom;
+    nom.source = Nominal::Source::kJointCommand;
+    nom.joint_command = Eigen::VectorXd::Zero(f.dof());
+    for (int k = 0; k < steps; ++k) {
+      if (k > 0 && k % retarget == 0) target = semsafe::testing::random_config(f, rng);
+      if (!step(episodes, k, target, nom)) return episodes;
+    }
+  }
+  return episodes;
+}
+
 // Forward invariance: from random safe starts, adversarial nominal commands drive each arm to a
 // random target posture (through the other arm, the table and the obstacles) for 10 s; every
 // barrier stays non-negative in closed loop.
@@ -665,40 +692,29 @@ TEST_P(BothLevels, ForwardInvarianceUnderAdversarialNominal) {
 #else
   const int starts = 200, steps = 5000;  // 10 s each at 500 Hz
 #endif
-  Eigen::VectorXd cmd(f.dof()), zero = Eigen::VectorXd::Zero(f.dof());
+  Eigen::VectorXd cmd(f.dof());
   double min_h[kNumBarrierCategories] = {1e9, 1e9, 1e9, 1e9};
-  int episodes = 0, modified_steps = 0, slack_steps = 0, fallback_steps = 0;
+  int modified_steps = 0, slack_steps = 0, fallback_steps = 0;
   double max_tau_ratio = 0.0, max_qd_ratio = 0.0;
   TorqueAdversary adversary;
-  Eigen::VectorXd q0;
-  for (int e = 0; episodes < starts && e < 20 * starts; ++e) {
-    if (!safe_start(f, rng, q0)) continue;
-    ++episodes;
-    Eigen::VectorXd target = semsafe::testing::random_config(f, rng);
-    plant.q = q0;
-    plant.qd = zero;
-    Nominal nom;
-    nom.source = Nominal::Source::kJointCommand;
-    nom.joint_command = zero;
-    for (int k = 0; k < steps; ++k) {
-      if (k > 0 && k % retarget == 0) target = semsafe::testing::random_config(f, rng);
-      if (level == FilterLevel::kVelocity) nom.joint_command = 3.0 * (target - plant.q);  // aggressive, saturating
-      else adversary.command(plant.q, plant.qd, target, nom.joint_command);
-      ASSERT_EQ(f.step(plant.q, plant.qd, nom, cmd), StepStatus::kOk) << "episode " << episodes << " step " << k;
-      const auto& d = f.diagnostics();
-      for (int c = 0; c < kNumBarrierCategories; ++c) min_h[c] = std::min(min_h[c], d.h_min[static_cast<std::size_t>(c)]);
-      modified_steps += d.outcome == FilterOutcome::kModified;
-      slack_steps += d.outcome == FilterOutcome::kSlack;
-      fallback_steps += d.outcome == FilterOutcome::kFallback;
-      ASSERT_TRUE(cmd.allFinite());
-      for (int j = 0; j < f.dof(); ++j) {
-        const auto& lim = cell().robots[static_cast<std::size_t>(j / 6)].model.link(j % 6).limits;
-        if (level == FilterLevel::kTorque) max_tau_ratio = std::max(max_tau_ratio, std::abs(cmd[j]) / lim.torque_max);
-        max_qd_ratio = std::max(max_qd_ratio, std::abs(plant.qd[j]) / lim.velocity_max);
-      }
-      plant.step(cmd);
+  const int episodes = adversarial_episodes(f, plant, rng, starts, 20 * starts, steps, retarget, [&](int episode, int k, const Eigen::VectorXd& target, Nominal& nom) {
+    if (level == FilterLevel::kVelocity) nom.joint_command = 3.0 * (target - plant.q);  // aggressive, saturating
+    else adversary.command(plant.q, plant.qd, target, nom.joint_command);
+    EXPECT_EQ(f.step(plant.q, plant.qd, nom, cmd), StepStatus::kOk) << "episode " << episode << " step " << k;
+    const auto& d = f.diagnostics();
+    for (int c = 0; c < kNumBarrierCategories; ++c) min_h[c] = std::min(min_h[c], d.h_min[static_cast<std::size_t>(c)]);
+    modified_steps += d.outcome == FilterOutcome::kModified;
+    slack_steps += d.outcome == FilterOutcome::kSlack;
+    fallback_steps += d.outcome == FilterOutcome::kFallback;
+    EXPECT_TRUE(cmd.allFinite());
+    for (int j = 0; j < f.dof(); ++j) {
+      const auto& lim = cell().robots[static_cast<std::size_t>(j / 6)].model.link(j % 6).limits;
+      if (level == FilterLevel::kTorque) max_tau_ratio = std::max(max_tau_ratio, std::abs(cmd[j]) / lim.torque_max);
+      max_qd_ratio = std::max(max_qd_ratio, std::abs(plant.qd[j]) / lim.velocity_max);
     }
-  }
+    plant.step(cmd);
+    return !::testing::Test::HasFailure();  // stop at the first failing step, as the assertions did
+  });
   std::printf("[%s] %d episodes × %d steps: min h lim %.2e self %.2e env %.2e; modified %d, slack %d, fallback %d steps; "
               "max |τ|/τmax %.3f, max |q̇|/q̇max %.3f\n",
               level == FilterLevel::kTorque ? "torque" : "velocity", episodes, steps, min_h[0], min_h[1], min_h[2], modified_steps,
@@ -712,19 +728,6 @@ TEST_P(BothLevels, ForwardInvarianceUnderAdversarialNominal) {
   EXPECT_LE(max_qd_ratio, 1.0 + 1e-6);
 }
 
-// When the hard QP is infeasible the barrier rows go soft (eq 19) — but never the C_lim rows
-// (joint position HOCBF, joint velocity, task force): softened, a lasting conflict let the slack
-// grow step after step (joints 0.28 rad past their limits, 1.09× their speed limit). Torque
-// level, the adversarial nominal re-targeted every 2 s, exact distances (far field off), until
-// 5 slack steps: each slack command meets every C_lim row, and the episode keeps the joints in
-// their limits.
-// The braking fallback (a QP that fails or runs out of its budget) at the torque level: Γ = nle −
-// α M q̇ / T with α as large as the torque limits allow, so that every joint slows in proportion.
-// The former law clamped M(−q̇/T) + nle joint by joint, a different direction in joint space:
-// through the inertia coupling it sped joints up — with this test's budget the plant ran a UR10e
-// base joint 1.60 rad/s past its speed limit (5.39 with a budget of 25). The adversarial nominal
-// of the forward-invariance test with a QP work budget of 30 active-set changes, so that thousands
-// of constrained steps brake; judged on the plant (the simulator's joint speeds and positions).
 // The declared model error's margin: for plants drawn inside the declaration (masses ×0.8–1.2, a
 // payload of 0–1.5 kg at each TCP, viscous friction 0–2 N·m·s/rad), every torque row's ḧ on the
 // plant, G q̈', stays above what the row enforces on the model, i.e. G (q̈' − q̈) ≥ −margin with
@@ -859,6 +862,13 @@ TEST(TorqueFilter, TheDisturbanceObserverFindsAnUnmodelledPayload) {
   EXPECT_EQ(est.cwiseAbs().maxCoeff(), 0.0);
 }
 
+// The braking fallback (a QP that fails or runs out of its budget) at the torque level: Γ = nle −
+// α M q̇ / T with α as large as the torque limits allow, so that every joint slows in proportion.
+// The former law clamped M(−q̇/T) + nle joint by joint, a different direction in joint space:
+// through the inertia coupling it sped joints up — with this test's budget the plant ran a UR10e
+// base joint 1.60 rad/s past its speed limit (5.39 with a budget of 25). The adversarial nominal
+// of the forward-invariance test with a QP work budget of 30 active-set changes, so that thousands
+// of constrained steps brake; judged on the plant (the simulator's joint speeds and positions).
 TEST(TorqueFilter, TheBrakingFallbackSlowsEveryJointWithinItsLimits) {
   FilterSettings s;
   s.qp_work_budget = 30;
@@ -870,35 +880,25 @@ TEST(TorqueFilter, TheBrakingFallbackSlowsEveryJointWithinItsLimits) {
 #else
   const int starts = 40, steps = 2000;
 #endif
-  Eigen::VectorXd cmd(f.dof()), zero = Eigen::VectorXd::Zero(f.dof()), q0;
-  int episodes = 0, fallback = 0;
+  Eigen::VectorXd cmd(f.dof());
+  int fallback = 0;
   double over_position = 0.0, over_speed = 0.0, min_h[4] = {1e9, 1e9, 1e9, 1e9};
   TorqueAdversary adversary;
-  for (int e = 0; episodes < starts && e < 20 * starts; ++e) {
-    if (!safe_start(f, rng, q0)) continue;
-    ++episodes;
-    Eigen::VectorXd target = semsafe::testing::random_config(f, rng);
-    plant.q = q0;
-    plant.qd = zero;
-    Nominal nom;
-    nom.source = Nominal::Source::kJointCommand;
-    nom.joint_command = zero;
-    for (int k = 0; k < steps; ++k) {
-      if (k > 0 && k % 1000 == 0) target = semsafe::testing::random_config(f, rng);
-      adversary.command(plant.q, plant.qd, target, nom.joint_command);
-      ASSERT_EQ(f.step(plant.q, plant.qd, nom, cmd), StepStatus::kOk);
-      const auto& d = f.diagnostics();
-      fallback += d.outcome == FilterOutcome::kFallback;
-      for (int c = 0; c < 4; ++c) min_h[c] = std::min(min_h[c], d.h_min[static_cast<std::size_t>(c)]);
-      plant.step(cmd);
-      for (int j = 0; j < f.dof(); ++j) {
-        const auto& lim = cell().robots[static_cast<std::size_t>(j / 6)].model.link(j % 6).limits;
-        ASSERT_LE(std::abs(cmd[j]), lim.torque_max * (1.0 + 1e-12));
-        over_position = std::max({over_position, plant.q[j] - lim.position_max, lim.position_min - plant.q[j]});
-        over_speed = std::max(over_speed, std::abs(plant.qd[j]) - lim.velocity_max);
-      }
+  const int episodes = adversarial_episodes(f, plant, rng, starts, 20 * starts, steps, 1000, [&](int, int, const Eigen::VectorXd& target, Nominal& nom) {
+    adversary.command(plant.q, plant.qd, target, nom.joint_command);
+    EXPECT_EQ(f.step(plant.q, plant.qd, nom, cmd), StepStatus::kOk);
+    const auto& d = f.diagnostics();
+    fallback += d.outcome == FilterOutcome::kFallback;
+    for (int c = 0; c < 4; ++c) min_h[c] = std::min(min_h[c], d.h_min[static_cast<std::size_t>(c)]);
+    plant.step(cmd);
+    for (int j = 0; j < f.dof(); ++j) {
+      const auto& lim = cell().robots[static_cast<std::size_t>(j / 6)].model.link(j % 6).limits;
+      EXPECT_LE(std::abs(cmd[j]), lim.torque_max * (1.0 + 1e-12));
+      over_position = std::max({over_position, plant.q[j] - lim.position_max, lim.position_min - plant.q[j]});
+      over_speed = std::max(over_speed, std::abs(plant.qd[j]) - lim.velocity_max);
     }
-  }
+    return !::testing::Test::HasFailure();
+  });
   std::printf("[braking fallback] %d episodes × %d steps, %d braked by the fallback: plant speed over its limit by %.2e rad/s, position by %.2e rad; "
               "min h lim %.2e self %.2e env %.2e\n",
               episodes, steps, fallback, over_speed, over_position, min_h[0], min_h[1], min_h[2]);
@@ -911,6 +911,12 @@ TEST(TorqueFilter, TheBrakingFallbackSlowsEveryJointWithinItsLimits) {
   EXPECT_GE(min_h[2], -1e-6);
 }
 
+// When the hard QP is infeasible the barrier rows go soft (eq 19) — but never the C_lim rows
+// (joint position HOCBF, joint velocity, task force): softened, a lasting conflict let the slack
+// grow step after step (joints 0.28 rad past their limits, 1.09× their speed limit). Torque
+// level, the adversarial nominal re-targeted every 2 s, exact distances (far field off), until
+// 5 slack steps: each slack command meets every C_lim row, and the episode keeps the joints in
+// their limits.
 TEST(TorqueFilter, SlackRetryKeepsTheJointLimitRowsHard) {
   FilterSettings s;
   s.far_field_distance_m = 0.0;
@@ -923,42 +929,32 @@ TEST(TorqueFilter, SlackRetryKeepsTheJointLimitRowsHard) {
   // forward-invariance seed, needs 18 episodes: 10 s here, minutes under the sanitizers); with the
   // C_lim rows softened this seed fails with a C_lim row residual of −0.19.
   std::mt19937 rng(14);
-  Eigen::VectorXd cmd(f.dof()), zero = Eigen::VectorXd::Zero(f.dof()), q0;
+  Eigen::VectorXd cmd(f.dof());
   TorqueAdversary adversary;
-  Nominal nom;
-  nom.source = Nominal::Source::kJointCommand;
-  int slack_steps = 0, episodes = 0;
+  int slack_steps = 0;
   double worst_lim_row = 0.0, min_pos_margin = 1e9, max_qd_ratio = 0.0, max_tau_ratio = 0.0;
-  for (int e = 0; slack_steps < 5 && e < 400; ++e) {
-    if (!safe_start(f, rng, q0)) continue;
-    ++episodes;
-    Eigen::VectorXd target = semsafe::testing::random_config(f, rng);
-    plant.q = q0;
-    plant.qd = zero;
-    nom.joint_command = zero;
-    for (int k = 0; k < 5000 && slack_steps < 5; ++k) {
-      if (k > 0 && k % 1000 == 0) target = semsafe::testing::random_config(f, rng);
-      adversary.command(plant.q, plant.qd, target, nom.joint_command);
-      ASSERT_EQ(f.step(plant.q, plant.qd, nom, cmd), StepStatus::kOk);
-      if (f.diagnostics().outcome == FilterOutcome::kSlack) {
-        ++slack_steps;
-        const RowSet& rs = f.rows();
-        for (int r = 0; r < rs.size; ++r) {
-          if (rs.category[static_cast<std::size_t>(r)] != BarrierCategory::kLimit) continue;
-          const double scale = 1.0 + std::abs(rs.b[r]);
-          worst_lim_row = std::min(worst_lim_row, (rs.A.row(r).dot(cmd) - rs.b[r]) / scale);
-        }
-        for (int j = 0; j < f.dof(); ++j)
-          max_tau_ratio = std::max(max_tau_ratio, std::abs(cmd[j]) / cell().robots[static_cast<std::size_t>(j / 6)].model.link(j % 6).limits.torque_max);
+  const int episodes = adversarial_episodes(f, plant, rng, 400, 400, 5000, 1000, [&](int, int, const Eigen::VectorXd& target, Nominal& nom) {
+    adversary.command(plant.q, plant.qd, target, nom.joint_command);
+    EXPECT_EQ(f.step(plant.q, plant.qd, nom, cmd), StepStatus::kOk);
+    if (f.diagnostics().outcome == FilterOutcome::kSlack) {
+      ++slack_steps;
+      const RowSet& rs = f.rows();
+      for (int r = 0; r < rs.size; ++r) {
+        if (rs.category[static_cast<std::size_t>(r)] != BarrierCategory::kLimit) continue;
+        const double scale = 1.0 + std::abs(rs.b[r]);
+        worst_lim_row = std::min(worst_lim_row, (rs.A.row(r).dot(cmd) - rs.b[r]) / scale);
       }
-      for (int j = 0; j < f.dof(); ++j) {
-        const auto& lim = cell().robots[static_cast<std::size_t>(j / 6)].model.link(j % 6).limits;
-        min_pos_margin = std::min({min_pos_margin, plant.q[j] - lim.position_min, lim.position_max - plant.q[j]});
-        max_qd_ratio = std::max(max_qd_ratio, std::abs(plant.qd[j]) / lim.velocity_max);
-      }
-      plant.step(cmd);
+      for (int j = 0; j < f.dof(); ++j)
+        max_tau_ratio = std::max(max_tau_ratio, std::abs(cmd[j]) / cell().robots[static_cast<std::size_t>(j / 6)].model.link(j % 6).limits.torque_max);
     }
-  }
+    for (int j = 0; j < f.dof(); ++j) {
+      const auto& lim = cell().robots[static_cast<std::size_t>(j / 6)].model.link(j % 6).limits;
+      min_pos_margin = std::min({min_pos_margin, plant.q[j] - lim.position_min, lim.position_max - plant.q[j]});
+      max_qd_ratio = std::max(max_qd_ratio, std::abs(plant.qd[j]) / lim.velocity_max);
+    }
+    plant.step(cmd);
+    return slack_steps < 5 && !::testing::Test::HasFailure();
+  });
   std::printf("[torque slack] %d slack steps in %d episodes: worst C_lim row residual %.2e (relative), min joint margin %.2e rad, "
               "max |q̇|/q̇max %.4f, slack steps' max |τ|/τmax %.4f\n", slack_steps, episodes, worst_lim_row, min_pos_margin, max_qd_ratio, max_tau_ratio);
   ASSERT_EQ(slack_steps, 5) << "no infeasible hard QP met: the test would be vacuous";
