@@ -68,10 +68,20 @@ void model_error_bound(ArmContext& a, const BarrierParams& p, const Eigen::Ref<c
 
 // One observer step: the torque that explains the measured change of q̇ over the last period
 // under the command held over it, low-passed and clamped to the declared bound a.err_w.
+//
+// The estimate is of the last period's disturbance, low-passed; the rows use it for the next
+// period. A disturbance that changes (viscous friction as q̇ changes, a payload's weight as the
+// arm turns) is then behind by about its rate × (observer time + T/2) — for a ramp, a first-order
+// filter's lag plus the half period between the measurement and the period it is used for. The
+// estimate's own rate stands for the disturbance's, and that lag, clamped to the declared bound,
+// stays in every row's margin (a.obs_lag): the relative-degree-one rows (speeds at the torque
+// level) feel an acceleration error at once.
 void observe_disturbance(ArmContext& a, const BarrierParams& p, const Eigen::Ref<const Eigen::VectorXd>& qd, bool have_command,
                          double period_s) noexcept {
   a.dist = a.dist_kept;
+  a.obs_lag = a.obs_lag_kept;
   if (!have_command || !a.obs_valid || !(period_s > 0.0)) return;
+  const double lead = (p.model_observer_time_s + 0.5 * period_s) / period_s;
   const Data& d = *a.data;
   const double beta = -std::expm1(-period_s / p.model_observer_time_s);
   a.tmp = (qd - a.obs_qd) / period_s;  // measured q̈
@@ -79,6 +89,8 @@ void observe_disturbance(ArmContext& a, const BarrierParams& p, const Eigen::Ref
     const double raw = a.u0[k] - d.nle[k] - d.M.row(k).dot(a.tmp);
     const double est = a.dist_kept[k] + beta * (raw - a.dist_kept[k]);
     a.dist[k] = std::isfinite(est) ? std::clamp(est, -a.err_w[k], a.err_w[k]) : a.dist_kept[k];
+    const double lag = a.obs_lag_kept[k] + beta * (std::abs(a.dist[k] - a.dist_kept[k]) * lead - a.obs_lag_kept[k]);
+    a.obs_lag[k] = std::isfinite(lag) ? std::min(a.err_w[k], lag) : a.err_w[k];
   }
 }
 
@@ -102,7 +114,7 @@ BarrierContext::BarrierContext(const Cell& cell, FilterLevel level) : cell_(&cel
     a.Minv = Eigen::MatrixXd::Zero(a.dof, a.dof);
     a.zwT = Eigen::MatrixXd::Zero(a.dof, 6);
     a.link_mask = Eigen::MatrixXd::Zero(a.dof, a.dof);
-    a.qdd_corr = a.q1 = a.qd1 = a.u0 = a.qdd0 = a.err_w = a.dist = a.dist_kept = a.obs_qd = a.tmp = Eigen::VectorXd::Zero(a.dof);
+    a.qdd_corr = a.q1 = a.qd1 = a.u0 = a.qdd0 = a.err_w = a.dist = a.dist_kept = a.obs_qd = a.obs_lag = a.obs_lag_kept = a.tmp = Eigen::VectorXd::Zero(a.dof);
     a.Jplus = Eigen::MatrixXd::Zero(a.dof, 6);
     a.wgrad = Eigen::VectorXd::Zero(a.dof);
     if (a.dof > 64) throw Error(ErrorCode::kCapacity, "filter: an arm has more than 64 joints");
@@ -149,6 +161,7 @@ void BarrierContext::commit_observer() noexcept {
   if (!q || !qd) return;
   for (ArmContext& a : arms) {
     a.dist_kept = a.dist;
+    a.obs_lag_kept = a.obs_lag;
     a.obs_qd = qd->segment(a.offset, a.dof);
     a.obs_valid = true;
   }
@@ -186,9 +199,11 @@ void BarrierContext::update(const Eigen::VectorXd& q_in, const Eigen::VectorXd& 
     a.qd1 = a.u0 - d.nle;
     a.qdd0.noalias() = a.Minv * a.qd1;  // q̈(t)
     a.dist.setZero();
+    a.observing = false;
     if (params) {
       model_error_bound(a, *params, qda);
-      if (a.model_error && params->model_observer_time_s > 0.0) observe_disturbance(a, *params, qda, previous_command != nullptr, period_s);
+      a.observing = a.model_error && params->model_observer_time_s > 0.0;
+      if (a.observing) observe_disturbance(a, *params, qda, previous_command != nullptr, period_s);
       if (a.model_error) {  // the estimate enters n (every row, the prediction below) and the margin shrinks to the residual
         d.nle += a.dist;
         a.qd1 = a.u0 - d.nle;

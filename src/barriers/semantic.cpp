@@ -66,12 +66,23 @@ void SemanticRowBuilder::distance_row(const BarrierContext& ctx, const geometry:
 }
 
 // A weighted sum of point velocities s = Σ wᵢ v(pᵢ) (a TCP or elbow speed: one point, w = 1; an
-// arm's momentum: the link CoMs weighted by their masses) bounded per world axis,
-// sign·s_axis ≤ v_allow: rows ∓(∂s/∂q̇) q̇ ≥ −v_allow (velocity level), or the relative-degree-one
-// barrier on h = v_allow ∓ s_axis (torque level). v_allow_rate: d v_allow/dt when the bound itself
-// changes with the motion (speed_near outside its radius) or with time (a stale scene), entering
-// the torque-level barrier as ḣ = v̇_allow − sign·ṡ_axis; at velocity level a falling bound is
-// taken at the end of the period (v_allow_rate is then the worst case over it).
+// arm's momentum: the link CoMs weighted by their masses) held to ‖s‖ ≤ v_allow. v_allow_rate:
+// d v_allow/dt when the bound itself changes with the motion (speed_near outside its radius) or
+// with time (a stale scene); v_rule: the rule's own bound, against which h is reported.
+//
+// Velocity level: the ball is replaced by its inscribed cube, six rows ∓(∂s/∂q̇) u ≥ −v_allow/√3
+// per world axis (the command can point anywhere, so no direction is preferred); a falling bound
+// is taken at the end of the period.
+//
+// Torque level: the norm itself, h = v_allow − ‖s‖, whose derivative is ḣ = v̇_allow − ŝ·ṡ (one row
+// along ŝ: the cube's three corner rows plus the joint speed limits and a tilt row are more
+// active rows than a 6-joint arm has joints). A linear row on the norm lets a turning point creep
+// past it between samples: ‖s + ṡ dt‖² = (‖s‖ + ŝ·ṡ dt)² + ‖ṡ⊥‖² dt², so four more rows hold the
+// turning part, ±e·ṡ ≤ γ κ v_allow along the two directions e ⊥ ŝ. At the bound the speed then
+// settles at most γ dt κ² v_allow / 2 past the row's own bound, which the robustness fraction ε
+// covers with κ = √(ε / (γ dt)) (κ in [0.25, 1]; turning at the bound up to γ κ rad/s). Below it
+// the turn may also use half the room left per period, ½ √(v_r² − ‖s‖²) / dt (v_r = (1 − ε)
+// v_allow), so that an arm far below its bound is free to swerve.
 void SemanticRowBuilder::speed_rows(const BarrierContext& ctx, int arm_index, std::span<const WeightedPoint> pts, double v_allow,
                                     const char* rule_name, double v_allow_rate, RowEmitter& out, double v_rule, bool tightened) noexcept {
   const BarrierParams& s = out.params();
@@ -82,21 +93,53 @@ void SemanticRowBuilder::speed_rows(const BarrierContext& ctx, int arm_index, st
     vel += wp.w * point_velocity(*a.model, *a.data, wp.link, wp.p).head<3>();
     if (torque) acc_bias += wp.w * point_bias_acceleration(*a.model, *a.data, wp.link, wp.p).head<3>();
   }
-  static const char* detail[6] = {" (v_x+)", " (v_x-)", " (v_y+)", " (v_y-)", " (v_z+)", " (v_z-)"};
+  const ClassK& ck = s.class_k[static_cast<std::size_t>(BarrierCategory::kSemantic)];
+  // the rows' directions e and bounds e·s ≤ scale · v_allow
+  std::array<Vec3, 6> dir{};
+  std::array<double, 6> scale{};
+  int nrows = 0;
+  double turn_room = 0.0;  // torque level: the turn rows' allowance beyond γ κ v_allow [m/s²]
+  static const char* axis_detail[6] = {" (v_x+)", " (v_x-)", " (v_y+)", " (v_y-)", " (v_z+)", " (v_z-)"};
+  static const char* norm_detail[5] = {" (|v|)", " (turn 1+)", " (turn 1-)", " (turn 2+)", " (turn 2-)"};
+  const char* const* detail = axis_detail;
+  if (!torque) {
+    const double inv_sqrt3 = 1.0 / std::sqrt(3.0);
+    for (int k = 0; k < 6; ++k) {
+      dir[static_cast<std::size_t>(k)] = Vec3::Zero();
+      dir[static_cast<std::size_t>(k)][k / 2] = k % 2 ? -1.0 : 1.0;
+      scale[static_cast<std::size_t>(k)] = inv_sqrt3;
+    }
+    nrows = 6;
+  } else {
+    const double speed = vel.norm();
+    const Vec3 e1 = speed > 1e-12 ? Vec3(vel / speed) : Vec3::UnitX();
+    Eigen::Index least = 0;
+    e1.cwiseAbs().minCoeff(&least);
+    const Vec3 e2 = e1.cross(Vec3::Unit(least)).normalized(), e3 = e1.cross(e2);
+    const double gdt = ck.gamma * ctx.period_s;
+    const double kappa = gdt > 0.0 ? std::clamp(std::sqrt(s.semantic_speed_robustness / gdt), 0.25, 1.0) : 1.0;
+    dir = {e1, e2, -e2, e3, -e3, Vec3::Zero()};
+    scale = {1.0, kappa, kappa, kappa, kappa, 0.0};
+    nrows = 5;
+    detail = norm_detail;
+    // below the row's own bound v_r = (1 − ε) v_allow the turn may use half the room left, ½ √(v_r² − ‖s‖²)
+    // per period: the turn alone then cannot take ‖s‖ past v_r within the period, and far below
+    // the bound the turn rows are out of the way
+    const double v_r = (1.0 - s.semantic_speed_robustness) * v_allow;
+    turn_room = ctx.period_s > 0.0 ? 0.5 * std::sqrt(std::max(0.0, v_r * v_r - speed * speed)) / ctx.period_s : 0.0;
+  }
   RowSet& rows = out.rows();
   Eigen::VectorXd& grad = out.grad();
-  for (int k = 0; k < 6; ++k) {
-    const int axis = k / 2;
-    const double sign = k % 2 ? -1.0 : 1.0;  // constrain sign·s_axis ≤ v_allow
-    Vec3 e = Vec3::Zero();
-    e[axis] = sign;
-    const double h = v_allow - sign * vel[axis];
-    const int row = out.push_semantic(v_rule - sign * vel[axis], rule_name, detail[k]);  // reported against the rule's bound
+  for (int k = 0; k < nrows; ++k) {
+    const Vec3& e = dir[static_cast<std::size_t>(k)];
+    const double c = scale[static_cast<std::size_t>(k)];
+    const double se = e.dot(vel), bound = c * v_allow, bound_rate = c * v_allow_rate;
+    const double h = bound - se;
+    const int row = out.push_semantic(c * v_rule - se, rule_name, detail[k]);  // reported against the rule's bound
     if (row < 0) return;
     if (tightened || v_allow < v_rule) rows.tightened[static_cast<std::size_t>(row)] = 1;
     grad.setZero();
-    for (const WeightedPoint& wp : pts) add_point_gradient(a, wp.link, wp.p, e, wp.w, grad);  // grad·q̇ = sign·s_axis
-    const ClassK& ck = s.class_k[static_cast<std::size_t>(BarrierCategory::kSemantic)];
+    for (const WeightedPoint& wp : pts) add_point_gradient(a, wp.link, wp.p, e, wp.w, grad);  // grad·q̇ = e·s
     if (!torque) {
       // the commanded speed, the fraction ε inside the bound: the drive follows q̇_cmd within a
       // period, not exactly, and the measured speed is what the rule is about. The command holds
@@ -104,22 +147,26 @@ void SemanticRowBuilder::speed_rows(const BarrierContext& ctx, int arm_index, st
       // constant τ ends the period at α u + (1 − α) q̇ (α = 1 − e^(−dt/τ)), so a measured speed
       // above the bound is taken down by a command below it: row −grad·u ≥ (−v_end + (1 − α) s)/α
       const double alpha = out.plant_follow();
-      const double v_end = std::max(0.0, v_allow + std::min(0.0, v_allow_rate) * ctx.period_s);
+      const double v_end = std::max(0.0, bound + std::min(0.0, bound_rate) * ctx.period_s);
       rows.A.row(row) = -grad.transpose();
-      rows.b[row] = (-(1.0 - s.semantic_speed_robustness) * v_end + (1.0 - alpha) * sign * vel[axis]) / alpha;
+      rows.b[row] = (-(1.0 - s.semantic_speed_robustness) * v_end + (1.0 - alpha) * se) / alpha;
     } else {
-      // ḣ = −sign·ṡ_axis = −grad M⁻¹(Γ − nle) − sign·(Σ wᵢ J̇q̇ᵢ)_axis ≥ −γ (h − ε v_allow): the row
-      // acts the fraction ε = semantic_speed_robustness of the bound inside it
-      double rhs = -ck.gamma * (h - s.semantic_speed_robustness * v_allow) + sign * acc_bias[axis] - v_allow_rate;
+      // ḣ = −e·ṡ = −grad M⁻¹(Γ − nle) − e·(Σ wᵢ J̇q̇ᵢ) ≥ −γ (h − ε bound): the row acts the fraction
+      // ε = semantic_speed_robustness of the bound inside it
+      // the turn rows: ±e·ṡ ≤ γ κ v_allow + the room's allowance, a bound on the acceleration
+      // across v̂ (no barrier: e·s = 0 at every state)
+      double rhs = k == 0 ? -ck.gamma * (h - s.semantic_speed_robustness * bound) + e.dot(acc_bias) - bound_rate
+                          : -(ck.gamma * bound + turn_room) + e.dot(acc_bias);
       const double* g = grad.data() + a.offset;
-      for (int c = 0; c < a.dof; ++c) {
+      for (int col = 0; col < a.dof; ++col) {
         double acc = 0.0;
-        for (int kk = 0; kk < a.dof; ++kk) acc += g[kk] * a.Minv(kk, c);
-        rows.A(row, a.offset + c) = -acc;
-        rhs -= acc * a.data->nle[c];
-        rhs += g[c] * a.qdd_corr[c];
+        for (int kk = 0; kk < a.dof; ++kk) acc += g[kk] * a.Minv(kk, col);
+        rows.A(row, a.offset + col) = -acc;
+        rhs -= acc * a.data->nle[col];
+        rhs += g[col] * a.qdd_corr[col];
       }
-      rows.b[row] = rhs + a.robust_term(rows.A.data() + a.offset * rows.A.outerStride() + row, rows.A.outerStride());
+      const double* A_row = rows.A.data() + a.offset * rows.A.outerStride() + row;
+      rows.b[row] = rhs + a.robust_term(A_row, rows.A.outerStride()) + a.lag_term(A_row, rows.A.outerStride());
     }
   }
 }
@@ -189,7 +236,6 @@ bool SemanticRowBuilder::ur_limit_rows(const BarrierContext& ctx, const sem::Com
     for (const WeightedPoint& wp : pts) v += wp.w * point_velocity(*aw.model, *aw.data, wp.link, wp.p).head<3>();
     return std::sqrt(3.0) * v.cwiseAbs().maxCoeff();
   };
-  const double inv_sqrt3 = 1.0 / std::sqrt(3.0);
   bool any_reduced = false;
   for (int a = 0; a < narms; ++a) {
     const auto ai = static_cast<std::size_t>(a);
@@ -230,14 +276,13 @@ bool SemanticRowBuilder::ur_limit_rows(const BarrierContext& ctx, const sem::Com
                 elbow = bound(L.elbow_speed_mps, R.elbow_speed_mps, onset[1], share, share_rate),
                 mom = bound(L.momentum_kgmps, R.momentum_kgmps, onset[2], share, share_rate);
     if (std::isfinite(tcp.allow)) {
-      speed_rows(ctx, a, tcp_span, tcp.allow * inv_sqrt3, "tcp_speed_limit", tcp.rate * inv_sqrt3, out, tcp.rule * inv_sqrt3, tcp.policy);
-      if (far_pt.p != tcp_pt.p)
-        speed_rows(ctx, a, far_span, tcp.allow * inv_sqrt3, "held_speed_limit", tcp.rate * inv_sqrt3, out, tcp.rule * inv_sqrt3, tcp.policy);
+      speed_rows(ctx, a, tcp_span, tcp.allow, "tcp_speed_limit", tcp.rate, out, tcp.rule, tcp.policy);
+      if (far_pt.p != tcp_pt.p) speed_rows(ctx, a, far_span, tcp.allow, "held_speed_limit", tcp.rate, out, tcp.rule, tcp.policy);
     }
     if (std::isfinite(elbow.allow) && aw.dof > 2)
-      speed_rows(ctx, a, elbow_span, elbow.allow * inv_sqrt3, "elbow_speed_limit", elbow.rate * inv_sqrt3, out, elbow.rule * inv_sqrt3, elbow.policy);
+      speed_rows(ctx, a, elbow_span, elbow.allow, "elbow_speed_limit", elbow.rate, out, elbow.rule, elbow.policy);
     if (std::isfinite(mom.allow))
-      speed_rows(ctx, a, mass_span, mom.allow * inv_sqrt3, "momentum_limit", mom.rate * inv_sqrt3, out, mom.rule * inv_sqrt3, mom.policy);
+      speed_rows(ctx, a, mass_span, mom.allow, "momentum_limit", mom.rate, out, mom.rule, mom.policy);
   }
   return any_reduced;
 }

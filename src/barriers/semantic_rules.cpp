@@ -83,8 +83,7 @@ void SemanticRowBuilder::rule_rows(const BarrierContext& ctx, const sem::Compile
                                  : -approach) +
                             rule.v_max_mps * tight_.scale_rate;
       const WeightedPoint wp{tcp_link, p, 1.0};
-      speed_rows(ctx, arm, std::span<const WeightedPoint>(&wp, 1), v / std::sqrt(3.0), rname, v_rate / std::sqrt(3.0), out,
-                 (rule.v_max_mps + blend) / std::sqrt(3.0));
+      speed_rows(ctx, arm, std::span<const WeightedPoint>(&wp, 1), v, rname, v_rate, out, rule.v_max_mps + blend);
       break;
     }
   }

@@ -109,6 +109,20 @@ foreach(_case "random_rules;2800" "keep_out_target;2482" "swap_holding;5761")
                                     --level velocity --jobs 1 --no-traces --out ${_out}/soak_regression_velocity_${_fam} --fail-on violations)
   set_tests_properties(soak_regression_velocity_${_fam} PROPERTIES LABELS "conformance;soak" TIMEOUT 300)
 endforeach()
+# Torque level, the arms passing each other holding objects: the speed_near rows were a cube, whose
+# corner put three rows on a diagonal speed; with the three joint-speed limits and the cup's tilt row
+# that was seven active rows on the UR10e's six joints, and the soft retry let the TCP 17 mm/s past
+# speed_near for 158 steps (now one norm row and four turn rows). And the norm row, exact where the
+# cube had room to spare, met the plant's friction: the disturbance observer's estimate lags a
+# friction torque that changes with q̇, the rows took it as exact, and the TCP went 19 mm/s past
+# speed_near for 318 steps (model_mismatch, seed 100134; now the observer's lag is in the margin).
+foreach(_case "swap_holding;202" "model_mismatch;100134")
+  list(GET _case 0 _fam)
+  list(GET _case 1 _seed)
+  add_test(NAME soak_regression_torque_${_fam} COMMAND $<TARGET_FILE:semsafe-soak> --family ${_fam} --seed ${_seed} --episodes 1
+                                    --level torque --jobs 1 --no-traces --out ${_out}/soak_regression_torque_${_fam} --fail-on violations)
+  set_tests_properties(soak_regression_torque_${_fam} PROPERTIES LABELS "conformance;soak" TIMEOUT 300)
+endforeach()
 # Every episode reproduces exactly from its seed, the scene-age families included (their scenes'
 # stamps and ages run on the episode's simulated clock): two runs, one of them on two jobs, give
 # the same command digests.

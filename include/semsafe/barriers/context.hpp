@@ -41,12 +41,24 @@ struct ArmContext {
   // torque level, a declared model error and an observer time: the disturbance torque estimate
   // d̂ (added to nle in every row), the last committed one and the q̇ it was committed with
   Eigen::VectorXd dist, dist_kept, obs_qd;
+  // its lag: |d̂ − d̂_kept| / T × (observer time + T/2), low-passed like d̂ and clamped to err_w —
+  // what a disturbance changing at the rate the estimate changes has moved on since it was
+  // measured; the relative-degree-one speed rows keep it as margin (lag_term)
+  Eigen::VectorXd obs_lag, obs_lag_kept;
+  bool observing = false;
   bool obs_valid = false;
   // Σ_c |A_c| w_c for a row's torque coefficients A on this arm (dof of them, stride apart)
   double robust_term(const double* A, std::ptrdiff_t stride = 1) const noexcept {
     double t = 0.0;
     if (!model_error) return t;
     for (int c = 0; c < dof; ++c) t += std::abs(A[c * stride]) * err_w[c];
+    return t;
+  }
+  // Σ_c |A_c| lag_c (zero without an observer)
+  double lag_term(const double* A, std::ptrdiff_t stride = 1) const noexcept {
+    double t = 0.0;
+    if (!observing) return t;
+    for (int c = 0; c < dof; ++c) t += std::abs(A[c * stride]) * obs_lag[c];
     return t;
   }
   // scratch of update() and of the manipulability row
