@@ -133,6 +133,13 @@ void encode_scene(const Scene& scene, const MergedRules& rules, std::string_view
     mo.mass_kg = o.mass_kg;
   }
   m.objects = {static_cast<std::uint32_t>(out.objects_.size()), static_cast<std::uint32_t>(out.objects_.size()), out.objects_.data(), false};
+  // velocities only when some object moves (a scene at rest sends none)
+  out.velocities_.clear();
+  const bool moving = std::any_of(scene.objects.begin(), scene.objects.end(), [](const semantics::SceneObject& o) { return o.velocity != Eigen::Vector3d::Zero(); });
+  if (moving)
+    for (const semantics::SceneObject& o : scene.objects) out.velocities_.push_back(to_msg(o.velocity));
+  m.object_velocities = {static_cast<std::uint32_t>(out.velocities_.size()), static_cast<std::uint32_t>(out.velocities_.size()),
+                         out.velocities_.data(), false};
 
   out.grasps_.clear();
   for (const semantics::Grasp& g : scene.grasps) out.grasps_.push_back({g.arm, g.object, to_msg(g.tcp_T_object)});
@@ -227,6 +234,13 @@ DecodedScene decode_scene(const semsafe_msg_SemanticScene& m, const semantics::S
     o.mass_kg = mo.mass_kg;
     s.objects.push_back(std::move(o));
   }
+
+  check_sequence(m.object_velocities, semsafe_msg_MAX_OBJECTS, "scene object_velocities");
+  if (m.object_velocities._length != 0 && m.object_velocities._length != m.objects._length)
+    fail(ErrorCode::kSizeMismatch, "scene object_velocities",
+         std::to_string(m.object_velocities._length) + " velocities for " + std::to_string(m.objects._length) + " objects (expected 0 or one per object)");
+  for (std::uint32_t i = 0; i < m.object_velocities._length; ++i)
+    s.objects[i].velocity = from_msg(m.object_velocities._buffer[i], "scene object_velocities[" + std::to_string(i) + "]");
 
   check_sequence(m.grasps, semsafe_msg_MAX_ARMS, "scene grasps");
   for (std::uint32_t i = 0; i < m.grasps._length; ++i) {

@@ -87,6 +87,7 @@ void expect_same(const Fixture& want, const DecodedScene& got) {
     EXPECT_LT(max_support_difference(x.shape, y.shape), 1e-12) << x.id;
     EXPECT_LT((x.up_axis - y.up_axis).norm(), 1e-12);
     EXPECT_EQ(x.mass_kg, y.mass_kg);
+    EXPECT_EQ(x.velocity, y.velocity) << x.id;  // a sliding object's velocity, exactly (zero when at rest)
   }
   ASSERT_EQ(a.grasps.size(), b.grasps.size());
   for (std::size_t i = 0; i < a.grasps.size(); ++i) {
@@ -144,6 +145,7 @@ TEST(DdsTypes, SceneAndRulesRoundTripInMemory) {
     ASSERT_FALSE(f.rules.rules.empty());
     SceneSample s;
     encode_scene(f.scene, f.rules, "semantic", 7, 123456789, s);
+    EXPECT_EQ(s.msg.object_velocities._length, 0u);  // every object at rest: no velocities sent
     const DecodedScene d = decode_scene(s.msg, SceneLimits::for_cell(cell()), RuleContext::for_cell(cell()));
     EXPECT_EQ(d.source, "semantic");
     EXPECT_EQ(d.serial, 7u);
@@ -199,7 +201,8 @@ struct Mutation {
 };
 
 TEST(DdsTypes, MalformedScenesAreRejectedWithTheField) {
-  const Fixture f = load("table4_electronics", true);
+  Fixture f = load("table4_electronics", true);
+  f.scene.objects[0].velocity = Vec3(0.1, 0.0, 0.0);  // a sliding object: the sample carries velocities
   const double nan = std::numeric_limits<double>::quiet_NaN();
   std::vector<semsafe_msg_Vec3> few(3, semsafe_msg_Vec3{0, 0, 0});
   std::vector<semsafe_msg_Vec3> with_interior;
@@ -241,6 +244,9 @@ TEST(DdsTypes, MalformedScenesAreRejectedWithTheField) {
       {"links on a tool subject", "subject_links", [&](auto& m) { m.rules._buffer[0].subject_links = 3; }},
       {"limit NaN", "normal_limits", [&](auto& m) { m.normal_limits.tcp_speed_mps = nan; }},
       {"limit negative", "reduced_limits", [&](auto& m) { m.reduced_limits.tcp_speed_mps = -1.0; }},
+      {"NaN velocity", "object_velocities[1]", [&](auto& m) { m.object_velocities._buffer[1].z = nan; }},
+      {"a velocity too few", "object_velocities", [&](auto& m) { --m.object_velocities._length; }},
+      {"faster than 5 m/s", "velocity", [&](auto& m) { m.object_velocities._buffer[0].x = 6.0; }},
   };
   (void)wrong_arm;
   int rejected = 0;
@@ -249,6 +255,7 @@ TEST(DdsTypes, MalformedScenesAreRejectedWithTheField) {
     SceneSample s;
     encode_scene(f.scene, f.rules, "semantic", 1, 0, s);
     ASSERT_TRUE(s.msg.has_limits);
+    ASSERT_EQ(s.msg.object_velocities._length, s.msg.objects._length);
     mu.edit(s.msg);
     try {
       decode_scene(s.msg, SceneLimits::for_cell(cell()), RuleContext::for_cell(cell()));
@@ -303,7 +310,8 @@ TEST(DdsTypes, SceneAndCommandRoundTripOverDds) {
   const dds_entity_t r = p.create_reader(Topic::kScene);
   const dds_entity_t cw = p.create_writer(Topic::kCommand);
   const dds_entity_t cr = p.create_reader(Topic::kCommand);
-  const Fixture f = load("table4_electronics", true);
+  Fixture f = load("table4_electronics", true);
+  f.scene.objects[0].velocity = Vec3(0.25, -0.1, 0.0);  // the laptop slides (the perception side's estimate)
   SceneSample s;
   encode_scene(f.scene, f.rules, "semantic", 3, wall_clock_ns(), s);
   ASSERT_EQ(dds_write(w, &s.msg), DDS_RETCODE_OK);

@@ -51,6 +51,7 @@ class SceneSample {
   std::vector<semsafe_msg_Grasp> grasps_;
   std::vector<semsafe_msg_Rule> rules_;
   std::vector<semsafe_msg_TriggerPlane> triggers_;
+  std::vector<semsafe_msg_Vec3> velocities_;
 };
 
 // Fills `out` from a validated scene and its merged rules. `source` ≤ 31 chars (the publishing
