@@ -73,9 +73,9 @@ void model_error_bound(ArmContext& a, const BarrierParams& p, const Eigen::Ref<c
 // period. A disturbance that changes (viscous friction as q̇ changes, a payload's weight as the
 // arm turns) is then behind by about its rate × (observer time + T/2) — for a ramp, a first-order
 // filter's lag plus the half period between the measurement and the period it is used for. The
-// estimate's own rate stands for the disturbance's, and that lag, clamped to the declared bound,
-// stays in every row's margin (a.obs_lag): the relative-degree-one rows (speeds at the torque
-// level) feel an acceleration error at once.
+// estimate's own rate stands for the disturbance's; that lag, low-passed like d̂ and clamped to
+// the declared bound (a.obs_lag), is the margin of the relative-degree-one speed rows, which feel
+// an acceleration error at once (ArmContext::lag_term).
 void observe_disturbance(ArmContext& a, const BarrierParams& p, const Eigen::Ref<const Eigen::VectorXd>& qd, bool have_command,
                          double period_s) noexcept {
   a.dist = a.dist_kept;

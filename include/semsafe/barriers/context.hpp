@@ -48,17 +48,12 @@ struct ArmContext {
   bool observing = false;
   bool obs_valid = false;
   // Σ_c |A_c| w_c for a row's torque coefficients A on this arm (dof of them, stride apart)
-  double robust_term(const double* A, std::ptrdiff_t stride = 1) const noexcept {
-    double t = 0.0;
-    if (!model_error) return t;
-    for (int c = 0; c < dof; ++c) t += std::abs(A[c * stride]) * err_w[c];
-    return t;
-  }
+  double robust_term(const double* A, std::ptrdiff_t stride = 1) const noexcept { return model_error ? abs_dot(A, stride, err_w) : 0.0; }
   // Σ_c |A_c| lag_c (zero without an observer)
-  double lag_term(const double* A, std::ptrdiff_t stride = 1) const noexcept {
+  double lag_term(const double* A, std::ptrdiff_t stride = 1) const noexcept { return observing ? abs_dot(A, stride, obs_lag) : 0.0; }
+  double abs_dot(const double* A, std::ptrdiff_t stride, const Eigen::VectorXd& w) const noexcept {
     double t = 0.0;
-    if (!observing) return t;
-    for (int c = 0; c < dof; ++c) t += std::abs(A[c * stride]) * obs_lag[c];
+    for (int c = 0; c < dof; ++c) t += std::abs(A[c * stride]) * w[c];
     return t;
   }
   // scratch of update() and of the manipulability row
